@@ -1,0 +1,189 @@
+"""The path in joint space: q(s), q'(s), q''(s) from inverse kinematics (Eq. 20).
+
+One IK branch is chosen for the whole path, it must stay continuous, away from singularities
+and inside the joint limits. q' and q'' are exact: q' = J^-1 p_s and
+q'' = J^-1 (p_ss - J'(q, q') q'), not finite differences of the IK.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tpp_ros.errors import TppError
+from tpp_ros.path import Path
+from tpp_ros.robot.inverse_kinematics import numeric_ik, PUMA_BRANCHES, puma3r_branches
+from tpp_ros.robot.kinematics import frames, Frames, jacobian, jacobian_dot_qdot
+from tpp_ros.robot.model import RobotModel
+
+#: Smallest singular value of the Jacobian (m/rad) accepted on a path.
+MIN_SINGULAR_VALUE = 1e-4
+
+
+@dataclass(frozen=True)
+class JointSamples:
+    """Cartesian and joint-space path data at the positions ``s`` (arrays of N rows)."""
+
+    s: np.ndarray
+    p: np.ndarray
+    p_s: np.ndarray
+    p_ss: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray      # q' = dq/ds
+    ddq: np.ndarray     # q'' = d^2q/ds^2
+    frames: Frames
+
+
+class JointPath:
+    """A Cartesian path mapped to joint space on one IK branch."""
+
+    def __init__(self, robot: RobotModel, path: Path, branch: str, offsets: np.ndarray,
+                 s_ref: np.ndarray, q_ref: np.ndarray):
+        self.robot = robot
+        self.path = path
+        self.branch = branch
+        self._offsets = offsets      # 2*pi multiples that put the branch inside the limits
+        self._s_ref = s_ref
+        self._q_ref = q_ref
+
+    @classmethod
+    def build(cls, robot: RobotModel, path: Path, s: np.ndarray, branch: str = 'auto'):
+        """Choose the branch on the grid ``s`` and return (JointPath, JointSamples on s)."""
+        p, p_s, p_ss = path.evaluate(s)
+        if robot.dof != 3:
+            raise TppError('robot_model', f'following a position path needs 3 joints, the model '
+                           f'has {robot.dof}')
+        candidates = _branch_candidates(robot, p, branch)
+        problems = []
+        for name, q in candidates:
+            q, problem = _fit_branch(robot, s, q)
+            if problem is None:
+                fr = frames(robot, q)
+                J = jacobian(robot, q, fr)
+                sv = np.linalg.svd(J, compute_uv=False)[:, -1]
+                worst = int(np.argmin(sv))
+                if sv[worst] < MIN_SINGULAR_VALUE:
+                    problem = TppError('singular', f'branch {name} passes a kinematic singularity '
+                                       f'(smallest Jacobian singular value {sv[worst]:.2e})',
+                                       s=s[worst])
+            if problem is not None:
+                problems.append(problem)
+                continue
+            offsets = np.round((q[0] - _wrap(q[0])) / (2.0 * np.pi)) * 2.0 * np.pi
+            jp = cls(robot, path, name, offsets, s, q)
+            samples = jp._derivatives(s, p, p_s, p_ss, q, fr, J)
+            return jp, samples
+        raise _best_problem(problems)
+
+    def evaluate(self, s: np.ndarray) -> JointSamples:
+        """Return the joint path at any s on the same branch (used for time sampling)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        p, p_s, p_ss = self.path.evaluate(s)
+        q_near = np.stack([np.interp(s, self._s_ref, self._q_ref[:, j])
+                           for j in range(self.robot.dof)], axis=1)
+        if self.branch in PUMA_BRANCHES:
+            q = puma3r_branches(self.robot, p)[self.branch].q
+            q = q + 2.0 * np.pi * np.round((q_near - q) / (2.0 * np.pi))
+        else:
+            q = numeric_ik(self.robot, p, q_near).q
+        fr = frames(self.robot, q)
+        return self._derivatives(s, p, p_s, p_ss, q, fr, jacobian(self.robot, q, fr))
+
+    def _derivatives(self, s, p, p_s, p_ss, q, fr, J):
+        dq = np.linalg.solve(J, p_s[..., None])[..., 0]
+        bias = jacobian_dot_qdot(self.robot, q, dq, fr, J)
+        ddq = np.linalg.solve(J, (p_ss - bias)[..., None])[..., 0]
+        return JointSamples(s=s, p=p, p_s=p_s, p_ss=p_ss, q=q, dq=dq, ddq=ddq, frames=fr)
+
+
+def _wrap(q):
+    return np.angle(np.exp(1j * q))
+
+
+def _branch_candidates(robot, p, branch):
+    """Yield (name, q) per branch to try, in order of preference."""
+    if robot.ik_solver == 'puma3r':
+        sols = puma3r_branches(robot, p)
+        names = list(PUMA_BRANCHES) if branch == 'auto' else [branch]
+        if branch != 'auto' and branch not in PUMA_BRANCHES:
+            raise TppError('invalid_input', f'unknown IK branch {branch!r}; choose auto or one '
+                           f'of {list(PUMA_BRANCHES)}')
+        unreachable = ~sols[names[0]].reachable
+        if unreachable.any():
+            raise _unreachable(p, unreachable, sols[names[0]].margin)
+        found = [(name, sols[name].q) for name in names]
+        # Shortest joint-space travel first: the branch a person would pick by eye.
+        return sorted(found, key=lambda item: _travel(item[1]))
+    seed = 0.5 * (np.clip(robot.position_min, -np.pi, np.pi)
+                  + np.clip(robot.position_max, -np.pi, np.pi))
+    return [('numeric', _numeric_path_ik(robot, p, seed))]
+
+
+def _travel(q):
+    return float(np.abs(np.diff(np.unwrap(q, axis=0), axis=0)).sum())
+
+
+def _numeric_path_ik(robot, p, seed):
+    """Continuation along the path: sequential on a coarse subset, then batched refinement."""
+    N = len(p)
+    coarse = np.unique(np.linspace(0, N - 1, min(N, 65)).round().astype(int))
+    q = seed
+    q_coarse = []
+    for k in coarse:
+        sol = numeric_ik(robot, p[k:k + 1], q)
+        if not sol.reachable[0]:
+            raise TppError('unreachable', f'no IK solution for point {p[k].round(4).tolist()}')
+        q = sol.q[0]
+        q_coarse.append(q)
+    q_coarse = np.array(q_coarse)
+    guess = np.stack([np.interp(np.arange(N), coarse, q_coarse[:, j])
+                      for j in range(robot.dof)], axis=1)
+    sol = numeric_ik(robot, p, guess)
+    if not sol.reachable.all():
+        k = int(np.argmin(sol.reachable))
+        raise TppError('unreachable', f'no IK solution for point {p[k].round(4).tolist()}')
+    return sol.q
+
+
+def _unreachable(p, mask, margin):
+    k = int(np.argmax(mask))
+    return TppError('unreachable', f'path point {p[k].round(4).tolist()} is outside the '
+                    'workspace of the arm', s=None)
+
+
+def _fit_branch(robot, s, q):
+    """Unwrap a branch along s, check continuity, shift by 2 pi to fit the limits."""
+    q = np.unwrap(q, axis=0)
+    if len(s) > 2:
+        step = np.abs(np.diff(q, axis=0))
+        typical = np.median(step, axis=0) + 1e-9
+        jump = step > np.maximum(20.0 * typical, 0.3)
+        if jump.any():
+            k, j = np.argwhere(jump)[0]
+            return q, TppError('singular', 'the IK branch is discontinuous (the path crosses a '
+                               'singularity)', s=s[k + 1], joint=robot.joint_names[j])
+    lo, hi = robot.position_min, robot.position_max
+    qmin, qmax = q.min(axis=0), q.max(axis=0)
+    for j in range(robot.dof):
+        if not robot.revolute[j] or not np.isfinite(lo[j]) or not np.isfinite(hi[j]):
+            shift = 0.0
+        else:
+            k_lo = np.ceil((lo[j] - qmin[j]) / (2.0 * np.pi) - 1e-12)
+            k_hi = np.floor((hi[j] - qmax[j]) / (2.0 * np.pi) + 1e-12)
+            shift = 2.0 * np.pi * (k_lo if k_lo <= k_hi and k_lo >= 0 else
+                                   (k_hi if k_lo <= k_hi and k_hi <= 0 else 0.0))
+        q[:, j] += shift
+        bad = (q[:, j] < lo[j] - 1e-12) | (q[:, j] > hi[j] + 1e-12)
+        if bad.any():
+            k = int(np.argmax(bad))
+            return q, TppError('joint_limit', f'joint leaves its limits [{np.degrees(lo[j]):.1f}, '
+                               f'{np.degrees(hi[j]):.1f}] deg on every IK branch '
+                               f'(here {np.degrees(q[k, j]):.1f} deg)', s=s[k],
+                               joint=robot.joint_names[j])
+    return q, None
+
+
+def _best_problem(problems):
+    """Of the branches' failures, report the one that got furthest along the path."""
+    return max(problems, key=lambda e: -1.0 if e.s is None else e.s)

@@ -1,0 +1,1 @@
+"""Phase-plane planning on the reduced dynamics arrays only (knows nothing of robots or ROS)."""

@@ -1,0 +1,78 @@
+"""Path constraints in the form the phase-plane planner works on.
+
+Every limit along the path is a row ``lo <= c(s) s_ddot + b(s) s_dot^2 + g(s) <= hi``:
+
+- joint torques, from Eq. 21: c = m(s), b = b(s), g = g(s), [lo, hi] = [tau_min, tau_max];
+- joint accelerations (optional), from Eq. 20: c = q', b = q'', g = 0;
+
+and joint velocity limits are a cap on x = s_dot^2: ``|q'_i| s_dot <= v_i``. Points where the
+arm must be at rest (corners) have a cap of zero. Rows are scaled by their half-range so that
+every row is dimensionless and tolerances mean the same for all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ConstraintRows:
+    """Rows of the phase-plane constraints at the grid nodes s_0..s_K.
+
+    ``c``, ``b``, ``g`` have shape (K+1, R), ``lo``/``hi`` shape (R,), ``x_cap`` shape (K+1,)
+    (use inf for none). ``scale`` is the factor each row was divided by; ``names`` say what
+    each row limits (e.g. ``torque joint_2``), ``joint`` the joint index of each row.
+    """
+
+    s: np.ndarray
+    c: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    x_cap: np.ndarray
+    names: tuple
+    joint: np.ndarray
+    scale: np.ndarray
+    is_torque: np.ndarray
+
+
+def build_constraints(s, m, b, g, tau_min, tau_max, joint_names, dq=None, ddq=None,
+                      velocity_max=None, acceleration_max=None, stop_nodes=()):
+    """Assemble the torque (and optional velocity/acceleration) constraints on the grid."""
+    s = np.asarray(s, dtype=float)
+    n = m.shape[1]
+    cs, bs, gs, los, his, names, joints, torque = [m], [b], [g], [tau_min], [tau_max], [], [], []
+    names += [f'torque {name}' for name in joint_names]
+    joints += list(range(n))
+    torque += [True] * n
+    if acceleration_max is not None and ddq is not None:
+        finite = np.isfinite(acceleration_max)
+        for j in np.flatnonzero(finite):
+            cs.append(dq[:, j:j + 1])
+            bs.append(ddq[:, j:j + 1])
+            gs.append(np.zeros((len(s), 1)))
+            los.append([-acceleration_max[j]])
+            his.append([acceleration_max[j]])
+            names.append(f'acceleration {joint_names[j]}')
+            joints.append(j)
+            torque.append(False)
+    c = np.concatenate(cs, axis=1)
+    bb = np.concatenate(bs, axis=1)
+    gg = np.concatenate(gs, axis=1)
+    lo = np.concatenate([np.atleast_1d(v) for v in los]).astype(float)
+    hi = np.concatenate([np.atleast_1d(v) for v in his]).astype(float)
+    scale = 0.5 * (hi - lo)
+    x_cap = np.full(len(s), np.inf)
+    if velocity_max is not None and dq is not None:
+        finite = np.isfinite(velocity_max)
+        if finite.any():
+            with np.errstate(divide='ignore'):
+                caps = (velocity_max[finite] / np.abs(dq[:, finite])) ** 2
+            x_cap = np.minimum(x_cap, caps.min(axis=1))
+    x_cap[list(stop_nodes)] = 0.0
+    return ConstraintRows(s=s, c=c / scale, b=bb / scale, g=gg / scale, lo=lo / scale,
+                          hi=hi / scale, x_cap=x_cap, names=tuple(names),
+                          joint=np.array(joints), scale=scale, is_torque=np.array(torque))

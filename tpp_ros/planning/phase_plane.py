@@ -1,0 +1,481 @@
+"""Time-optimal velocity profile in the phase plane (the paper's Section 6).
+
+State x = s_dot^2, control u = s_ddot, dx/ds = 2u. Each constraint row (see
+``constraints.py``) reads ``lo <= c u + b x + g <= hi``; for a torque row this is Eq. 21 and the
+admissible acceleration range of Eq. 23 is the intersection of the rows' intervals in u.
+
+Discretisation (second order, limits enforced at every node)
+------------------------------------------------------------
+Between nodes s_k and s_k+1 the path acceleration varies linearly, from u_k^L at the left end
+to u_k^R at the right end, so x = s_dot^2 is exactly quadratic in s and
+``x_k+1 - x_k = ds (u_k^L + u_k^R)`` (the trapezoidal rule, exact for linear u). Every row is
+enforced at every node with the acceleration on each side of it; s_ddot may jump at a node, as
+bang-bang control does. Eliminating u_k^L, u_k^R, each interval is a convex polygon in the two
+node values
+
+    P x_k + Q x_k+1 <= R      (4 R_rows^2 + 2 half-planes)
+
+and the planner works on these polygons only. Forward integration with maximum acceleration is
+"largest x_k+1 in the polygon given x_k" (the implicit trapezoidal step of dx/ds = 2 A(s, x)),
+backward integration with maximum deceleration is "largest x_k given x_k+1"; both are a minimum
+of affine functions, evaluated in closed form.
+
+Algorithm (Section 6, with the failure cases of plain integration handled)
+-------------------------------------------------------------------------
+1. ``max_velocity_curve``: x_max(s) of Eq. 23 at the nodes, and the grid-consistent curve
+   X_k (the largest x_k that the two intervals meeting at node k admit).
+2. ``switching_points``: nodes on X where a trajectory can leave the curve both backward and
+   forward (the discrete form of the tangency condition Eq. 24-25; it also catches
+   discontinuities of the curve and zero-inertia points m_i(s) = 0, where Eq. 23 divides by 0).
+3. Forward integration from the start until the curve is hit; from each switching point
+   beyond, backward integration until it meets the forward curve (an acceleration-to-
+   deceleration switch) and forward integration until the curve is hit again; finally
+   backward integration from the end. The profile is the minimum of these curves, every one
+   an upper bound of any admissible profile.
+4. The result is checked interval by interval; should a case the switching-point search
+   missed leave an interval infeasible, a reachability sweep over the whole grid (backward
+   with clipping to X, then forward) gives the answer instead.
+
+The sequential integrations run stretch-wise: while the same half-plane is binding, the
+recursion x_k+1 = a_k x_k + b_k is linear and solved for a whole stretch with cumulative
+products (the discrete form of the paper's integrating factor, Eq. 22).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tpp_ros.errors import TppError
+from tpp_ros.planning.constraints import ConstraintRows
+from tpp_ros.planning.time_law import end_accelerations, TimeLaw
+
+_WINDOW = 256        # nodes per vectorised stretch
+_REL_TOL = 1e-9      # relative slack when comparing x against the curves
+_VIOLATION_TOL = 1e-9   # m^2/s^2: largest accepted excess of a half-plane
+_X_HUGE = 1e9        # stands for "no bound" on x = s_dot^2 (m^2/s^2)
+
+
+@dataclass(frozen=True)
+class SwitchingPoint:
+    """A switching point: where the optimal profile changes between max. acceleration and
+    max. deceleration. ``kind`` is one of ``tangent`` (Eq. 24-25), ``discontinuity`` (of the
+    maximum-velocity curve), ``zero_inertia`` (some m_i(s) = 0), ``velocity_limit``,
+    ``corner`` (the arm must stop) or ``accel_to_decel`` (a forward curve meets a backward one).
+    """
+
+    s: float
+    kind: str
+    index: int
+
+
+@dataclass(frozen=True)
+class PhasePlaneProfile:
+    """The optimal profile on the grid and what produced it."""
+
+    s: np.ndarray                 # (K+1,) grid
+    x: np.ndarray                 # (K+1,) optimal s_dot^2
+    time_law: TimeLaw             # s(t) with the end accelerations of every interval
+    mvc: np.ndarray               # (K+1,) x_max(s) of Eq. 23 at the nodes
+    mvc_grid: np.ndarray          # (K+1,) grid-consistent curve X_k
+    switching_points: tuple
+    method: str                   # 'switching_points' or 'reachability'
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def s_dot(self) -> np.ndarray:
+        """Optimal path speed at the nodes."""
+        return np.sqrt(self.x)
+
+    @property
+    def cycle_time(self) -> float:
+        """Total time t = int ds / s_dot (Eq. 26)."""
+        return self.time_law.duration
+
+
+# ---------------------------------------------------------------------------------------------
+# Constraint geometry
+
+
+@dataclass(frozen=True)
+class IntervalPolygons:
+    """Half-planes P x_k + Q x_k+1 <= R of every interval, and the affine step bounds.
+
+    Half-planes are scaled so that |P| + |Q| = 1: a residual is in units of x = s_dot^2.
+    """
+
+    P: np.ndarray          # (K, H)
+    Q: np.ndarray
+    R: np.ndarray
+    fwd_a: np.ndarray      # (K, H): x_k+1 <= fwd_a x_k + fwd_b (inf where Q <= 0)
+    fwd_b: np.ndarray
+    fwd_lo_a: np.ndarray   # x_k+1 >= fwd_lo_a x_k + fwd_lo_b (-inf where Q >= 0)
+    fwd_lo_b: np.ndarray
+    bwd_a: np.ndarray      # x_k <= bwd_a x_k+1 + bwd_b (inf where P <= 0)
+    bwd_b: np.ndarray
+    bwd_lo_a: np.ndarray
+    bwd_lo_b: np.ndarray
+    ds: np.ndarray         # (K,)
+
+
+def _node_halfplanes(rows: ConstraintRows):
+    """Each row at each node as an upper (A >= 0) and a lower (A <= 0) half-plane A u + B x <= C.
+
+    The row lo <= c u + b x + g <= hi is c u + b x <= hi - g and -c u - b x <= g - lo; which of
+    the two bounds u from above depends on the sign of c.
+    """
+    c, b, g = rows.c, rows.b, rows.g
+    pos = c >= 0.0
+    upper = (np.abs(c), np.where(pos, b, -b), np.where(pos, rows.hi - g, g - rows.lo))
+    lower = (-np.abs(c), np.where(pos, -b, b), np.where(pos, g - rows.lo, rows.hi - g))
+    return upper, lower
+
+
+def interval_polygons(rows: ConstraintRows) -> IntervalPolygons:
+    """Build each interval's polygon by eliminating the accelerations at its two ends.
+
+    With w = ds u^L and u^R = (x_k+1 - x_k - w)/ds, node k's half-planes read
+    ``A w + ds B x_k <= ds C`` and node k+1's ``-A w - A x_k + (A + ds B) x_k+1 <= ds C``;
+    Fourier-Motzkin elimination of w pairs every half-plane bounding w from above with every
+    one bounding it from below (division-free, so zero-inertia points need no special case).
+    """
+    ds = np.diff(rows.s)
+    K = len(ds)
+    (Au, Bu, Cu), (Al, Bl, Cl) = _node_halfplanes(rows)
+    d = ds[:, None]
+    zero = np.zeros((K, Au.shape[1]))
+    # Half-planes in (w, x_k, x_k+1): coefficients (aw, p, q, r).
+    w_up = (np.concatenate((Au[:-1], -Al[1:]), axis=1),                 # aw >= 0
+            np.concatenate((d * Bu[:-1], -Al[1:]), axis=1),
+            np.concatenate((zero, Al[1:] + d * Bl[1:]), axis=1),
+            np.concatenate((d * Cu[:-1], d * Cl[1:]), axis=1))
+    w_lo = (np.concatenate((Al[:-1], -Au[1:]), axis=1),                 # aw <= 0
+            np.concatenate((d * Bl[:-1], -Au[1:]), axis=1),
+            np.concatenate((zero, Au[1:] + d * Bu[1:]), axis=1),
+            np.concatenate((d * Cl[:-1], d * Cu[1:]), axis=1))
+    wu = w_up[0][:, :, None]
+    wl = -w_lo[0][:, None, :]
+    P = (wl * w_up[1][:, :, None] + wu * w_lo[1][:, None, :]).reshape(K, -1)
+    Q = (wl * w_up[2][:, :, None] + wu * w_lo[2][:, None, :]).reshape(K, -1)
+    R = (wl * w_up[3][:, :, None] + wu * w_lo[3][:, None, :]).reshape(K, -1)
+    norm = np.abs(P) + np.abs(Q)
+    trivial = norm <= 1e-14 * (np.abs(R) + 1e-300)
+    if (trivial & (R < 0.0)).any():
+        k = int(np.argmax((trivial & (R < 0.0)).any(axis=1)))
+        raise TppError('torque_infeasible', 'the limits admit no motion here', s=rows.s[k])
+    safe = np.where(trivial, 1.0, norm)
+    P = np.where(trivial, 0.0, P / safe)
+    Q = np.where(trivial, 0.0, Q / safe)
+    R = np.where(trivial, np.inf, R / safe)
+    # x_k >= 0 and x_k+1 >= 0.
+    P = np.concatenate((P, -np.ones((K, 1)), np.zeros((K, 1))), axis=1)
+    Q = np.concatenate((Q, np.zeros((K, 1)), -np.ones((K, 1))), axis=1)
+    R = np.concatenate((R, np.zeros((K, 2))), axis=1)
+    fa, fb, fla, flb = _affine_bounds(P, Q, R)
+    ba, bb, bla, blb = _affine_bounds(Q, P, R)
+    return IntervalPolygons(P=P, Q=Q, R=R, fwd_a=fa, fwd_b=fb, fwd_lo_a=fla, fwd_lo_b=flb,
+                            bwd_a=ba, bwd_b=bb, bwd_lo_a=bla, bwd_lo_b=blb, ds=ds)
+
+
+def _affine_bounds(P, Q, R, tiny=1e-12):
+    """Bounds of the variable with coefficient Q in terms of the other: upper and lower."""
+    up = Q > tiny
+    lo = Q < -tiny
+    with np.errstate(divide='ignore', invalid='ignore'):
+        a = -P / Q
+        b = R / Q
+    return (np.where(up, a, 0.0), np.where(up, b, np.inf),
+            np.where(lo, a, 0.0), np.where(lo, b, -np.inf))
+
+
+def _project(Pu, Qu, Ru, Pl, Ql, Rl):
+    """Fourier-Motzkin: eliminate the second variable between upper and lower half-planes.
+
+    Upper half-planes have Qu >= 0, lower ones Ql <= 0; returns the upper bound (K,) of the
+    first variable.
+    """
+    coef = Pu[:, :, None] * (-Ql[:, None, :]) + Pl[:, None, :] * Qu[:, :, None]
+    rhs = Ru[:, :, None] * (-Ql[:, None, :]) + Rl[:, None, :] * Qu[:, :, None]
+    size = np.abs(Pu[:, :, None] * Ql[:, None, :]) + np.abs(Pl[:, None, :] * Qu[:, :, None])
+    pos = coef > 1e-13 * size
+    with np.errstate(divide='ignore', invalid='ignore'):
+        bound = np.where(pos, rhs / np.where(pos, coef, 1.0), np.inf)
+    return bound.reshape(len(coef), -1).min(axis=1)
+
+
+def max_velocity_curve(rows: ConstraintRows) -> np.ndarray:
+    """Maximum-velocity curve x_max(s) = s_dot_max^2 of Eq. 23 at the nodes, shape (K+1,).
+
+    At each node the admissible accelerations of all rows (Eq. 23) must overlap; x_max is the
+    largest x for which they do. Computed division-free (Fourier-Motzkin on the pairs of rows)
+    so that zero-inertia points, where Eq. 23 divides by m_i = 0, need no special case.
+    """
+    (Au, Bu, Cu), (Al, Bl, Cl) = _node_halfplanes(rows)
+    upper = _project(Bu, Au, Cu, Bl, Al, Cl)
+    return np.minimum(upper, rows.x_cap)
+
+
+def _step(a, b, x):
+    """Evaluate min_h(a x + b) row-wise for node values x (K,)."""
+    with np.errstate(invalid='ignore'):
+        return np.nan_to_num(a * x[:, None] + b, nan=np.inf).min(axis=1)
+
+
+def _step_lo(a, b, x):
+    with np.errstate(invalid='ignore'):
+        return np.nan_to_num(a * x[:, None] + b, nan=-np.inf).max(axis=1)
+
+
+def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:
+    """Grid-consistent curve X_k <= x_max(s_k): the largest x_k both neighbouring intervals admit.
+
+    The projection of interval k's polygon onto x_k is bounded by the backward step from
+    x_max(s_k+1) when that point can be reached at all (else x_max(s_k) itself); likewise for
+    the interval before with the forward step.
+    """
+    top = np.minimum(mvc, _X_HUGE)
+    bwd = _step(poly.bwd_a, poly.bwd_b, top[1:])
+    bwd_lo = _step_lo(poly.bwd_lo_a, poly.bwd_lo_b, top[1:])
+    left = np.where(bwd_lo <= bwd, np.minimum(top[:-1], bwd), top[:-1])
+    fwd = _step(poly.fwd_a, poly.fwd_b, top[:-1])
+    fwd_lo = _step_lo(poly.fwd_lo_a, poly.fwd_lo_b, top[:-1])
+    right = np.where(fwd_lo <= fwd, np.minimum(top[1:], fwd), top[1:])
+    X = top.copy()
+    X[:-1] = np.minimum(X[:-1], left)
+    X[1:] = np.minimum(X[1:], right)
+    return np.maximum(X, 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Integration
+
+
+def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
+    """Integrate x_k+1 = min_h(a[k, h] x_k + b[k, h]) from node k0, x0, forward in index.
+
+    Stops when x exceeds ``cap`` (the curve is hit; with ``clip`` it is clipped to it and goes
+    on), or reaches ``stop`` (it met another curve). Returns (first node, values, reason).
+    """
+    K = a.shape[0]
+    out = [np.array([x0])]
+    k, x = k0, x0
+    atol = 1e-12 * (1.0 + x0)
+    if clip:
+        # Nodes from which the curve itself can be followed to the next node.
+        finite_cap = np.minimum(cap, _X_HUGE)
+        ride = _step(a, b, finite_cap[:-1]) >= finite_cap[1:] * (1.0 - 1e-12)
+        leave = np.flatnonzero(~ride)
+    while k < K:
+        if clip and x >= cap[k] * (1.0 - 1e-12) and ride[k]:
+            j = leave[np.searchsorted(leave, k)] if leave.size and leave[-1] >= k else K
+            out.append(cap[k + 1:j + 1])
+            k, x = j, float(cap[j])
+            continue
+        vals = a[k] * x + b[k]
+        h = int(np.argmin(vals))
+        W = min(K - k, _WINDOW)
+        ah, bh = a[k:k + W, h], b[k:k + W, h]
+        if not np.isfinite(vals[h]):
+            seq = np.array([np.inf])
+            W = 1
+        elif np.all((ah > 0.25) & (ah < 4.0)):
+            Pc = np.cumprod(ah)
+            seq = Pc * (x + np.cumsum(bh / Pc))
+            prev = np.concatenate(([x], seq[:-1]))
+            true = (a[k:k + W] * prev[:, None] + b[k:k + W]).min(axis=1)
+            off = true < seq - 1e-12 * (np.abs(true) + 1.0)
+            if off.any():
+                i = int(np.argmax(off))
+                seq = np.concatenate((seq[:i], true[i:i + 1]))
+                W = i + 1
+        else:
+            seq = np.array([vals[h]])
+            W = 1
+        capw = cap[k + 1:k + 1 + W]
+        above = seq > capw * (1.0 + _REL_TOL) + atol
+        met = (seq >= stop[k + 1:k + 1 + W]) if stop is not None else np.zeros(W, dtype=bool)
+        if above.any() or met.any():
+            i_above = int(np.argmax(above)) if above.any() else W
+            i_met = int(np.argmax(met)) if met.any() else W
+            if i_met <= i_above and i_met < W:
+                out.append(seq[:i_met + 1])
+                return k0, np.concatenate(out), 'met'
+            if not clip:
+                out.append(seq[:i_above])
+                return k0, np.concatenate(out), 'hit'
+            W = i_above + 1
+            seq = np.minimum(seq[:W], capw[:W])
+        out.append(seq)
+        k += W
+        x = float(seq[-1])
+    return k0, np.concatenate(out), 'end'
+
+
+class _Sweeper:
+    """Forward and backward integration on the interval polygons."""
+
+    def __init__(self, poly: IntervalPolygons, X: np.ndarray):
+        self.poly = poly
+        self.X = X
+        self.K = len(poly.ds)
+        self._ra = poly.bwd_a[::-1]
+        self._rb = poly.bwd_b[::-1]
+        self._rX = X[::-1]
+        self.steps = 0
+        self.calls = 0
+
+    def forward(self, k0, x0, cap=None, stop=None, clip=False):
+        """Maximum acceleration from node k0; returns (k_first, values, reason)."""
+        cap = self.X if cap is None else cap
+        k, xs, why = _sweep(self.poly.fwd_a, self.poly.fwd_b, cap, k0, x0, stop, clip)
+        self.steps += len(xs)
+        self.calls += 1
+        return k, xs, why
+
+    def backward(self, k0, x0, cap=None, stop=None, clip=False):
+        """Maximum deceleration backward from node k0; returns (k_first, values, reason)."""
+        cap = self._rX if cap is None else cap[::-1]
+        stop = None if stop is None else stop[::-1]
+        j, xs, why = _sweep(self._ra, self._rb, cap, self.K - k0, x0, stop, clip)
+        self.steps += len(xs)
+        self.calls += 1
+        last = self.K - (j + len(xs) - 1)
+        return last, xs[::-1], why
+
+
+def _apply(env, k, xs):
+    seg = env[k:k + len(xs)]
+    np.minimum(seg, xs, out=seg)
+
+
+def switching_points(poly: IntervalPolygons, X: np.ndarray) -> np.ndarray:
+    """Candidate switching nodes on the curve X: both a backward and a forward step from
+    (s_k, X_k) stay under the curve (the grid form of Eq. 24-25's tangency)."""
+    K = len(poly.ds)
+    k = np.arange(1, K)
+    xk = X[k]
+    fwd = (poly.fwd_a[k] * xk[:, None] + poly.fwd_b[k]).min(axis=1)
+    bwd = (poly.bwd_a[k - 1] * xk[:, None] + poly.bwd_b[k - 1]).min(axis=1)
+    tol = _REL_TOL * X[k] + 1e-12
+    ok = (fwd <= X[k + 1] * (1.0 + _REL_TOL) + tol) & (bwd <= X[k - 1] * (1.0 + _REL_TOL) + tol)
+    return k[ok & np.isfinite(xk)]
+
+
+def interval_violation(poly: IntervalPolygons, x: np.ndarray) -> np.ndarray:
+    """Largest excess of each interval's half-planes at (x_k, x_k+1), in units of x."""
+    with np.errstate(invalid='ignore'):
+        lhs = poly.P * x[:-1, None] + poly.Q * x[1:, None] - poly.R
+    return np.nan_to_num(lhs, nan=-np.inf).max(axis=1)
+
+
+def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: float = 0.0,
+                         corner_nodes=(), junction_nodes=()) -> PhasePlaneProfile:
+    """Compute the time-optimal s_dot(s) for the constraint rows (Section 6)."""
+    s = rows.s
+    K = len(s) - 1
+    if K < 1 or (np.diff(s) <= 0.0).any():
+        raise TppError('invalid_input', 'the grid needs at least 2 nodes, strictly increasing')
+    _check_holding(rows)
+    poly = interval_polygons(rows)
+    mvc = max_velocity_curve(rows)
+    X = grid_velocity_curve(poly, mvc)
+    for value, k, name in ((x_start, 0, 'start'), (x_end, K, 'end')):
+        if value > X[k] * (1.0 + _REL_TOL) + 1e-12:
+            raise TppError('invalid_input', f'{name} path speed {np.sqrt(value):.4g} m/s exceeds '
+                           f'the largest admissible {np.sqrt(X[k]):.4g} m/s', s=s[k])
+    X[0] = min(X[0], x_start)
+    X[-1] = min(X[-1], x_end)
+    sweeper = _Sweeper(poly, X)
+    env = X.copy()
+    meets = []
+
+    k, xs, _ = sweeper.forward(0, X[0])
+    _apply(env, k, xs)
+    candidates = switching_points(poly, X)
+    used = []
+    for kc in candidates:
+        if env[kc] < X[kc] * (1.0 - 1e-12):
+            continue          # already under an earlier curve: its curves lie above that one
+        used.append(int(kc))
+        k, xs, why = sweeper.backward(int(kc), X[kc], stop=env)
+        if why == 'met':
+            meets.append(k)
+        _apply(env, k, xs)
+        k, xs, _ = sweeper.forward(int(kc), X[kc])
+        _apply(env, k, xs)
+    k, xs, why = sweeper.backward(K, X[-1], stop=env)
+    if why == 'met':
+        meets.append(k)
+    _apply(env, k, xs)
+
+    method = 'switching_points'
+    violation = interval_violation(poly, env)
+    if violation.max() > _VIOLATION_TOL:
+        # Reachability over the whole grid: controllable curve backward, then forward.
+        _, kc, _ = sweeper.backward(K, X[-1], clip=True)
+        _, env, _ = sweeper.forward(0, X[0], cap=kc, clip=True)
+        method = 'reachability'
+        violation = interval_violation(poly, env)
+        meets = []
+        used = [int(k) for k in np.flatnonzero(env >= X * (1.0 - 1e-9)) if 0 < k < K]
+        if violation.max() > _VIOLATION_TOL:
+            k = int(np.argmax(violation))
+            raise TppError('torque_infeasible', 'no admissible velocity profile found (the '
+                           'limits are too tight here)', s=s[k])
+    root = np.sqrt(env)
+    stuck = root[:-1] + root[1:] <= 0.0
+    if stuck.any():
+        k = int(np.argmax(stuck))
+        raise TppError('torque_infeasible', 'the arm cannot move off this point within its '
+                       'limits', s=s[k])
+    u_left, u_right = end_accelerations(rows, env)
+    law = TimeLaw.from_profile(s, env, u_left, u_right)
+    points = _classify(rows, env, X, used, meets, corner_nodes, junction_nodes)
+    stats = {'candidates': int(len(candidates)), 'integrations': sweeper.calls,
+             'integrated_nodes': sweeper.steps, 'max_violation': float(max(violation.max(), 0.0))}
+    return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
+                             switching_points=points, method=method, stats=stats)
+
+
+def _check_holding(rows: ConstraintRows):
+    """Every point of the path must be able to hold the arm at rest (documented choice)."""
+    excess = np.maximum(rows.g - rows.hi, rows.lo - rows.g)
+    if (excess > 0.0).any():
+        k, r = np.unravel_index(int(np.argmax(excess)), excess.shape)
+        name = rows.names[r]
+        need = rows.g[k, r] * rows.scale[r]
+        raise TppError('torque_infeasible', f'{name}: holding the arm at rest needs '
+                       f'{need:.4g}, outside the limits [{rows.lo[r] * rows.scale[r]:.4g}, '
+                       f'{rows.hi[r] * rows.scale[r]:.4g}]', s=rows.s[k],
+                       joint=name.split(' ', 1)[1])
+
+
+def _classify(rows, x, X, used, meets, corner_nodes, junction_nodes):
+    """Name the switching points that shaped the profile."""
+    K = len(x) - 1
+    corner = set(int(k) for k in corner_nodes)
+    junction = set(int(k) for k in junction_nodes)
+    torque_c = rows.c[:, rows.is_torque]
+    points = []
+    last = -10
+    for k in used:
+        if not (x[k] >= X[k] * (1.0 - 1e-9)) or k - last <= 1:
+            last = k if x[k] >= X[k] * (1.0 - 1e-9) else last
+            continue
+        last = k
+        lo_k, hi_k = max(k - 1, 0), min(k + 1, K)
+        if k in corner:
+            kind = 'corner'
+        elif k in junction or k + 1 in junction or k - 1 in junction:
+            kind = 'discontinuity'
+        elif np.isfinite(rows.x_cap[k]) and rows.x_cap[k] <= X[k] * (1.0 + 1e-9):
+            kind = 'velocity_limit'
+        elif (np.sign(torque_c[lo_k]) != np.sign(torque_c[hi_k])).any():
+            kind = 'zero_inertia'
+        else:
+            kind = 'tangent'
+        points.append(SwitchingPoint(s=float(rows.s[k]), kind=kind, index=int(k)))
+    for k in meets:
+        points.append(SwitchingPoint(s=float(rows.s[k]), kind='accel_to_decel', index=int(k)))
+    return tuple(sorted(points, key=lambda p: p.s))

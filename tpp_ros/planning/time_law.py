@@ -1,0 +1,110 @@
+"""The time law s(t) of a phase-plane profile, and the cycle time (Eq. 26).
+
+On each grid interval the path acceleration is linear in s, from u^L at the left node to u^R
+at the right one, so x(s) = s_dot^2 is the quadratic ``x_k + 2 u^L r + (u^R - u^L) r^2 / ds``
+(r = s - s_k) and the interval takes ``dt = int_0^ds dr / sqrt(x)``. The integral is computed
+after the substitution r = ds (1 - cos theta) / 2, which removes the 1/sqrt singularity where
+the arm starts or stops (x = 0 at an end), and 8-point Gauss-Legendre in theta.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tpp_ros.planning.constraints import ConstraintRows
+
+_THETA, _THETA_W = np.polynomial.legendre.leggauss(8)
+_THETA = 0.5 * np.pi * (_THETA + 1.0)
+_THETA_W = 0.5 * np.pi * _THETA_W
+
+
+def acceleration_bounds(rows: ConstraintRows, x: np.ndarray):
+    """Admissible s_ddot range [D(s, x), A(s, x)] of Eq. 23 at every node for the given x.
+
+    Rows with (numerically) zero inertia coefficient bound x, not s_ddot, and are skipped.
+    """
+    c, b, g = rows.c, rows.b, rows.g
+    big = np.abs(c) > 1e-12
+    safe = np.where(big, c, 1.0)
+    bx = b * x[:, None]
+    to_hi = (rows.hi - g - bx) / safe
+    to_lo = (rows.lo - g - bx) / safe
+    upper = np.where(big, np.where(c > 0.0, to_hi, to_lo), np.inf)
+    lower = np.where(big, np.where(c > 0.0, to_lo, to_hi), -np.inf)
+    return lower.max(axis=1), upper.min(axis=1)
+
+
+def end_accelerations(rows: ConstraintRows, x: np.ndarray):
+    """Split each interval's x_k+1 - x_k = ds (u^L + u^R) into admissible end accelerations.
+
+    u^L must lie in node k's range and u^R in node k+1's. On a bang-bang arc the split is
+    forced (both ends saturated); elsewhere the one closest to constant acceleration is used.
+    """
+    ds = np.diff(rows.s)
+    D, A = acceleration_bounds(rows, x)
+    total = np.divide(np.diff(x), ds, out=np.zeros_like(ds), where=ds > 0.0)
+    lo = np.maximum(D[:-1], total - A[1:])
+    hi = np.minimum(A[:-1], total - D[1:])
+    mid = np.where(lo <= hi, 0.5 * total, 0.5 * (lo + hi))
+    u_left = np.clip(mid, np.minimum(lo, hi), np.maximum(lo, hi))
+    return u_left, total - u_left
+
+
+def _quadratic_x(x0, u_left, gamma, r):
+    return np.maximum(x0 + 2.0 * u_left * r + gamma * r * r, 0.0)
+
+
+def _time_to(x0, u_left, gamma, r):
+    """Time to travel r along an interval from its left node, elementwise."""
+    rr = 0.5 * r[..., None] * (1.0 - np.cos(_THETA))
+    dr = 0.5 * r[..., None] * np.sin(_THETA)
+    x = _quadratic_x(x0[..., None], u_left[..., None], gamma[..., None], rr)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        f = np.where(dr > 0.0, dr / np.sqrt(x), 0.0)
+    return f @ _THETA_W
+
+
+@dataclass(frozen=True)
+class TimeLaw:
+    """s(t), s_dot(t), s_ddot(t) of a profile; ``t`` holds the time at each node."""
+
+    s: np.ndarray
+    x: np.ndarray
+    u_left: np.ndarray
+    u_right: np.ndarray
+    dt: np.ndarray
+    t: np.ndarray
+
+    @classmethod
+    def from_profile(cls, s, x, u_left, u_right):
+        """Integrate the interval times of the profile (Eq. 26)."""
+        ds = np.diff(s)
+        gamma = np.divide(u_right - u_left, ds, out=np.zeros_like(ds), where=ds > 0.0)
+        dt = _time_to(x[:-1], u_left, gamma, ds)
+        return cls(s=s, x=x, u_left=u_left, u_right=u_right, dt=dt,
+                   t=np.concatenate(([0.0], np.cumsum(dt))))
+
+    @property
+    def duration(self) -> float:
+        """Cycle time t_f = int ds / s_dot (Eq. 26)."""
+        return float(self.t[-1])
+
+    def evaluate(self, t):
+        """Return s, s_dot, s_ddot at times t (clipped to [0, duration])."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        k = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, len(self.dt) - 1)
+        tau = t - self.t[k]
+        ds = self.s[k + 1] - self.s[k]
+        x0, uL, uR = self.x[k], self.u_left[k], self.u_right[k]
+        gamma = np.divide(uR - uL, ds, out=np.zeros_like(ds), where=ds > 0.0)
+        # Newton on t(r) = tau, started from the constant-acceleration solution.
+        v0 = np.sqrt(x0)
+        r = np.clip(v0 * tau + 0.5 * (uL + uR) * 0.5 * tau * tau, 0.0, ds)
+        for _ in range(6):
+            err = _time_to(x0, uL, gamma, r) - tau
+            speed = np.sqrt(_quadratic_x(x0, uL, gamma, r))
+            r = np.clip(r - err * speed, 0.0, ds)
+        x = _quadratic_x(x0, uL, gamma, r)
+        return self.s[k] + r, np.sqrt(x), uL + gamma * r

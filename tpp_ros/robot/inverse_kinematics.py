@@ -1,0 +1,96 @@
+"""Inverse kinematics of the end point (Section 3), batched over points.
+
+- :func:`puma3r_branches`: closed form for the PUMA-type 3R arm (the paper's example), all four
+  branches: shoulder ``right``/``left`` (sign of the arm's reach x2 in the shoulder plane) and
+  elbow ``up``/``down`` (sign of the elbow angle relative to the stretched arm).
+- :func:`numeric_ik`: damped least-squares Newton iterations for any DH chain, all points at
+  once from given starting configurations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tpp_ros.robot.kinematics import forward_kinematics, jacobian
+from tpp_ros.robot.model import RobotModel
+
+#: Branch names of the closed-form PUMA solution, (shoulder sign, elbow sign).
+PUMA_BRANCHES = {'right_up': (1.0, 1.0), 'right_down': (1.0, -1.0),
+                 'left_up': (-1.0, 1.0), 'left_down': (-1.0, -1.0)}
+
+
+@dataclass(frozen=True)
+class IkSolution:
+    """Joint positions for a batch of points on one branch, with where it failed."""
+
+    q: np.ndarray          # (N, n)
+    reachable: np.ndarray  # (N,) bool
+    margin: np.ndarray     # (N,) distance to the workspace boundary (0 at a singularity)
+
+
+def puma3r_branches(robot: RobotModel, points: np.ndarray) -> dict:
+    """Closed-form IK of the PUMA-type arm for every branch; returns ``{name: IkSolution}``.
+
+    With a2 = a[1], a3 = a[2], d3 = d[2] and d4 = tool z-offset, the wrist centre is
+    ``px = c1 x2 - s1 d3, py = s1 x2 + c1 d3, pz = -(a2 s2 + a3 s23 - d4 c23)`` where
+    ``x2 = a2 c2 + a3 c23 + d4 s23``: a shoulder rotation followed by a planar 2R arm of links
+    a2 and rho = sqrt(a3^2 + d4^2).
+    """
+    p = np.atleast_2d(points)
+    a2, a3, d3, d4 = robot.a[1], robot.a[2], robot.d[2], robot.tool_offset[2]
+    rho = np.hypot(a3, d4)
+    phi = np.arctan2(d4, a3)
+    r2 = p[:, 0] ** 2 + p[:, 1] ** 2 - d3 ** 2          # x2^2
+    cos_psi_num = r2 + p[:, 2] ** 2 - a2 ** 2 - rho ** 2
+    cos_psi = cos_psi_num / (2.0 * a2 * rho)
+    shoulder_margin = np.sqrt(np.clip(r2, 0.0, None))
+    elbow_margin = 1.0 - np.abs(cos_psi)
+    reachable = (r2 >= 0.0) & (elbow_margin >= 0.0)
+    x2_abs = np.sqrt(np.clip(r2, 0.0, None))
+    psi_abs = np.arccos(np.clip(cos_psi, -1.0, 1.0))
+    out = {}
+    for name, (shoulder, elbow) in PUMA_BRANCHES.items():
+        x2 = shoulder * x2_abs
+        q1 = np.arctan2(p[:, 1], p[:, 0]) - np.arctan2(d3, x2)
+        psi = elbow * psi_abs
+        y = -p[:, 2]
+        q2 = np.arctan2(y, x2) - np.arctan2(rho * np.sin(psi), a2 + rho * np.cos(psi))
+        q3 = psi + phi
+        q = np.stack((q1, q2, q3), axis=1) - robot.theta
+        q = np.angle(np.exp(1j * q))                     # wrap to (-pi, pi]
+        out[name] = IkSolution(q=q, reachable=reachable,
+                               margin=np.minimum(shoulder_margin, elbow_margin))
+    return out
+
+
+def numeric_ik(robot: RobotModel, points: np.ndarray, q0: np.ndarray,
+               iterations: int = 50, tol: float = 1e-12) -> IkSolution:
+    """Damped least-squares IK of the end point, every point iterated at once from ``q0``.
+
+    Converged points have |p(q) - target| < tol (m); ``reachable`` marks them.
+    """
+    target = np.atleast_2d(points)
+    q = np.array(np.broadcast_to(q0, (len(target), robot.dof)), dtype=float)
+    lam = 1e-6
+    err = target - forward_kinematics(robot, q)
+    for _ in range(iterations):
+        if np.abs(err).max() < tol:
+            break
+        J = jacobian(robot, q)
+        JT = np.swapaxes(J, 1, 2)
+        A = J @ JT + lam * np.eye(3)
+        step = np.einsum('nij,nj->ni', JT, np.linalg.solve(A, err[..., None])[..., 0])
+        # Halve steps that increase the error (keeps far-off starts from diverging).
+        for _ in range(8):
+            q_try = q + step
+            err_try = target - forward_kinematics(robot, q_try)
+            worse = np.linalg.norm(err_try, axis=1) > np.linalg.norm(err, axis=1)
+            if not worse.any():
+                break
+            step[worse] *= 0.5
+        q, err = q_try, err_try
+    residual = np.linalg.norm(err, axis=1)
+    sv = np.linalg.svd(jacobian(robot, q), compute_uv=False)
+    return IkSolution(q=q, reachable=residual < max(tol, 1e-10), margin=sv[:, -1])

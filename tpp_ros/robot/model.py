@@ -1,0 +1,298 @@
+"""The robot description: a standard Denavit-Hartenberg chain with link inertias and limits.
+
+A robot is read from a YAML file (see ``config/puma560.yaml``) and validated on load: every
+problem is a :class:`~tpp_ros.errors.TppError` of kind ``robot_model`` naming the key.
+
+Conventions (the paper's Section 2, Eq. 1): the transform of link ``i`` is
+``A_i = Rot_z(theta_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i)``, with ``theta_i = q_i + theta``
+for a revolute joint and ``d_i = q_i + d`` for a prismatic one. Link ``i`` carries frame ``i``
+(its distal DH frame); its centre of mass and inertia tensor are given in that frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from tpp_ros.errors import TppError
+
+_ANGLE_UNITS = {'deg': math.pi / 180.0, 'rad': 1.0}
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """An n-joint serial arm. Arrays have one entry (or row) per joint, in SI units.
+
+    Angles are radians here whatever the YAML used. ``inertia[i]`` is the 3x3 tensor of link
+    ``i`` about its centre of mass, expressed in link frame ``i``.
+    """
+
+    name: str
+    joint_names: tuple
+    revolute: np.ndarray          # (n,) bool; False = prismatic
+    a: np.ndarray                 # (n,) m
+    alpha: np.ndarray             # (n,) rad
+    d: np.ndarray                 # (n,) m (offset for prismatic joints)
+    theta: np.ndarray             # (n,) rad (offset for revolute joints)
+    mass: np.ndarray              # (n,) kg
+    com: np.ndarray               # (n, 3) m, in link frame
+    inertia: np.ndarray           # (n, 3, 3) kg m^2 about the centre of mass, link frame
+    actuator_inertia: np.ndarray  # (n,) kg m^2 (I^a of Eq. 15-16), reflected to the joint
+    torque_min: np.ndarray        # (n,) N m (N for prismatic)
+    torque_max: np.ndarray
+    position_min: np.ndarray      # (n,) rad or m
+    position_max: np.ndarray
+    velocity_max: np.ndarray      # (n,) rad/s or m/s; inf when not given
+    acceleration_max: np.ndarray  # (n,) rad/s^2 or m/s^2; inf when not given
+    gravity: np.ndarray           # (3,) m/s^2 in the base frame
+    tool_offset: np.ndarray       # (3,) end point in the last link frame, m
+    ik_solver: str                # 'puma3r' (closed form) or 'numeric'
+    source: str = ''              # file it was read from, for messages
+
+    @property
+    def dof(self) -> int:
+        """Number of joints n."""
+        return len(self.joint_names)
+
+    @property
+    def has_velocity_limits(self) -> bool:
+        """True when any joint has a finite velocity limit."""
+        return bool(np.isfinite(self.velocity_max).any())
+
+    @property
+    def has_acceleration_limits(self) -> bool:
+        """True when any joint has a finite acceleration limit."""
+        return bool(np.isfinite(self.acceleration_max).any())
+
+    def pseudo_inertia(self) -> np.ndarray:
+        """Return the 4x4 pseudo-inertia matrices J_i of the links (the I_i of Eq. 15), (n,4,4).
+
+        ``J = [[ (tr(I_o)/2) 1 - I_o , m c ], [ m c^T, m ]]`` with ``I_o`` the inertia about the
+        link frame origin (parallel-axis theorem on the centre-of-mass tensor).
+        """
+        n = self.dof
+        pseudo = np.zeros((n, 4, 4))
+        for i in range(n):
+            c = self.com[i]
+            m = self.mass[i]
+            inertia_origin = self.inertia[i] + m * (c @ c * np.eye(3) - np.outer(c, c))
+            pseudo[i, :3, :3] = 0.5 * np.trace(inertia_origin) * np.eye(3) - inertia_origin
+            pseudo[i, :3, 3] = m * c
+            pseudo[i, 3, :3] = m * c
+            pseudo[i, 3, 3] = m
+        return pseudo
+
+    def with_changes(self, **changes) -> 'RobotModel':
+        """Return a copy with some fields replaced (e.g. other torque limits)."""
+        fields = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        fields.update(changes)
+        return RobotModel(**fields)
+
+
+def load_robot(path) -> RobotModel:
+    """Read and validate a robot YAML file (see ``config/puma560.yaml`` for the format)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise TppError('robot_model', f'cannot read robot model file {str(path)!r}: '
+                       f'{exc.strerror}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise TppError('robot_model', f'{path}: not valid YAML ({exc})') from None
+    return robot_from_dict(data, source=str(path))
+
+
+def robot_from_dict(data, source: str = '<dict>') -> RobotModel:
+    """Build a validated :class:`RobotModel` from the parsed YAML mapping."""
+    reader = _Reader(source)
+    if not isinstance(data, dict):
+        reader.fail('', 'the file must hold a mapping with keys name, joints, ...')
+    unit = reader.choice(data, 'angle_unit', ('deg', 'rad'), default='deg')
+    scale = _ANGLE_UNITS[unit]
+    joints = reader.get(data, 'joints')
+    if not isinstance(joints, list) or not joints:
+        reader.fail('joints', 'must be a non-empty list of joints')
+
+    names, revolute, dh, inertial, limits = [], [], [], [], []
+    for i, joint in enumerate(joints):
+        key = f'joints[{i}]'
+        if not isinstance(joint, dict):
+            reader.fail(key, 'must be a mapping')
+        names.append(str(reader.get(joint, 'name', key)))
+        kind = reader.choice(joint, 'type', ('revolute', 'prismatic'), key, 'revolute')
+        is_rev = kind == 'revolute'
+        revolute.append(is_rev)
+        dh.append(_read_dh(reader, joint, f'{key}.dh', scale))
+        inertial.append(_read_link(reader, joint, f'{key}.link'))
+        limits.append(_read_limits(reader, joint, f'{key}.limits', scale if is_rev else 1.0))
+    if len(set(names)) != len(names):
+        reader.fail('joints[].name', f'joint names must be unique, got {names}')
+
+    gravity = reader.vector(data, 'gravity', 3, default=[0.0, 0.0, -9.81])
+    tool = reader.vector(data, 'tool_offset', 3, default=[0.0, 0.0, 0.0])
+    ik = data.get('ik', {}) or {}
+    if not isinstance(ik, dict):
+        reader.fail('ik', f'must be a mapping with key solver, got {ik!r}')
+    ik_solver = reader.choice(ik, 'solver', ('puma3r', 'numeric'), 'ik', 'numeric')
+    lim = np.array(limits, dtype=float)  # (n, 8)
+    model = RobotModel(
+        name=str(data.get('name', Path(source).stem)),
+        joint_names=tuple(names),
+        revolute=np.array(revolute, dtype=bool),
+        a=np.array([v[0] for v in dh]), alpha=np.array([v[1] for v in dh]),
+        d=np.array([v[2] for v in dh]), theta=np.array([v[3] for v in dh]),
+        mass=np.array([v[0] for v in inertial]),
+        com=np.array([v[1] for v in inertial]),
+        inertia=np.array([v[2] for v in inertial]),
+        actuator_inertia=np.array([v[3] for v in inertial]),
+        torque_min=lim[:, 0], torque_max=lim[:, 1],
+        position_min=lim[:, 2], position_max=lim[:, 3],
+        velocity_max=lim[:, 4], acceleration_max=lim[:, 5],
+        gravity=gravity, tool_offset=tool, ik_solver=ik_solver, source=source)
+    if ik_solver == 'puma3r':
+        _check_puma3r(reader, model)
+    return model
+
+
+def _read_dh(reader, joint, key, scale):
+    dh = reader.get(joint, 'dh', key.rsplit('.', 1)[0])
+    if not isinstance(dh, dict):
+        reader.fail(key, 'must be a mapping with a, alpha, d, theta')
+    return (reader.number(dh, 'a', key), reader.number(dh, 'alpha', key) * scale,
+            reader.number(dh, 'd', key, default=0.0),
+            reader.number(dh, 'theta', key, default=0.0) * scale)
+
+
+def _read_link(reader, joint, key):
+    link = reader.get(joint, 'link', key.rsplit('.', 1)[0])
+    if not isinstance(link, dict):
+        reader.fail(key, 'must be a mapping with mass, com and inertia or radii_of_gyration')
+    mass = reader.number(link, 'mass', key)
+    if mass < 0.0:
+        reader.fail(f'{key}.mass', f'must not be negative, got {mass}')
+    com = reader.vector(link, 'com', 3, key)
+    if 'inertia' in link and 'radii_of_gyration' in link:
+        reader.fail(key, 'give either inertia or radii_of_gyration, not both')
+    if 'inertia' in link:
+        inertia = reader.matrix(link, 'inertia', key)
+    elif 'radii_of_gyration' in link:
+        radii = reader.vector(link, 'radii_of_gyration', 3, key)
+        inertia = mass * np.diag(radii ** 2)   # the paper's Table 2: I = m diag(Kx^2, Ky^2, Kz^2)
+    else:
+        reader.fail(f'{key}.inertia', 'missing: give inertia (3x3) or radii_of_gyration (3)')
+    if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12):
+        reader.fail(f'{key}.inertia', 'must be symmetric')
+    eig = np.linalg.eigvalsh(inertia)
+    if mass > 0.0 and eig.min() <= 0.0:
+        reader.fail(f'{key}.inertia', f'must be positive definite, eigenvalues {eig}')
+    if mass == 0.0 and (eig.min() < 0.0 or eig.max() > 0.0):
+        reader.fail(f'{key}.inertia', 'a massless link must have zero inertia')
+    rotor = reader.number(link, 'actuator_inertia', key, default=0.0)
+    if rotor < 0.0:
+        reader.fail(f'{key}.actuator_inertia', f'must not be negative, got {rotor}')
+    return mass, com, inertia, rotor
+
+
+def _read_limits(reader, joint, key, scale):
+    lim = reader.get(joint, 'limits', key.rsplit('.', 1)[0])
+    if not isinstance(lim, dict):
+        reader.fail(key, 'must be a mapping with torque, position, ...')
+    tau = reader.vector(lim, 'torque', 2, key, finite=False)
+    pos = reader.vector(lim, 'position', 2, key, default=[-np.inf, np.inf], finite=False) * scale
+    vel = reader.positive(lim, 'velocity', key) * scale
+    acc = reader.positive(lim, 'acceleration', key) * scale
+    if not tau[0] < tau[1]:
+        reader.fail(f'{key}.torque', f'needs min < max, got {list(tau)}')
+    if not pos[0] < pos[1]:
+        reader.fail(f'{key}.position', f'needs min < max, got {list(pos)}')
+    return (tau[0], tau[1], pos[0], pos[1], vel, acc)
+
+
+def _check_puma3r(reader, model):
+    """The closed-form IK assumes the PUMA-type geometry of the paper's Table 1."""
+    ok = (model.dof == 3 and model.revolute.all()
+          and np.allclose(model.alpha, [-np.pi / 2, 0.0, np.pi / 2], atol=1e-9)
+          and abs(model.a[0]) < 1e-12 and abs(model.d[0]) < 1e-12 and abs(model.d[1]) < 1e-12
+          and np.allclose(model.tool_offset[:2], 0.0, atol=1e-12))
+    if not ok:
+        reader.fail('ik.solver', 'puma3r needs 3 revolute joints with alpha = (-90, 0, 90) deg, '
+                    'a1 = d1 = d2 = 0 and a tool offset along z3; use solver: numeric')
+
+
+class _Reader:
+    """Typed access to a YAML mapping, failing with the key's full name."""
+
+    def __init__(self, source):
+        self.source = source
+
+    def fail(self, key, message):
+        where = f' key {key!r}' if key else ''
+        raise TppError('robot_model', f'{self.source}:{where} {message}')
+
+    def get(self, mapping, name, parent='', default=None):
+        key = f'{parent}.{name}' if parent else name
+        if name not in mapping or mapping[name] is None:
+            if default is not None:
+                return default
+            self.fail(key, 'is missing')
+        return mapping[name]
+
+    def number(self, mapping, name, parent='', default=None):
+        value = self.get(mapping, name, parent, default)
+        key = f'{parent}.{name}' if parent else name
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f'must be a number, got {value!r}')
+        if not math.isfinite(value):
+            self.fail(key, f'must be finite, got {value!r}')
+        return float(value)
+
+    def positive(self, mapping, name, parent):
+        """Optional positive limit; absent or null means unlimited (inf)."""
+        if mapping.get(name) is None:
+            return np.inf
+        value = self.number(mapping, name, parent)
+        if value <= 0.0:
+            self.fail(f'{parent}.{name}', f'must be positive, got {value}')
+        return value
+
+    def vector(self, mapping, name, length, parent='', default=None, finite=True):
+        """Read a list of ``length`` numbers; +-inf only when ``finite`` is False (limits)."""
+        value = self.get(mapping, name, parent, default)
+        key = f'{parent}.{name}' if parent else name
+        if not isinstance(value, (list, tuple)) or len(value) != length:
+            self.fail(key, f'must be a list of {length} numbers, got {value!r}')
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            self.fail(key, f'must be a list of {length} numbers, got {value!r}')
+        if arr.shape != (length,):
+            self.fail(key, f'must be a list of {length} numbers, got {value!r}')
+        if np.isnan(arr).any():
+            self.fail(key, f'must not contain NaN, got {value!r}')
+        if finite and not np.isfinite(arr).all():
+            self.fail(key, f'must be finite, got {value!r}')
+        return arr
+
+    def matrix(self, mapping, name, parent):
+        value = self.get(mapping, name, parent)
+        key = f'{parent}.{name}'
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (3, 3) or not np.isfinite(arr).all():
+            self.fail(key, f'must be a 3x3 list of finite numbers, got {value!r}')
+        return arr
+
+    def choice(self, mapping, name, options, parent='', default=None):
+        value = self.get(mapping, name, parent, default)
+        key = f'{parent}.{name}' if parent else name
+        if value not in options:
+            self.fail(key, f'must be one of {list(options)}, got {value!r}')
+        return value
