@@ -195,7 +195,7 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0):
     c[:n] = -1.0
     res = optimize.linprog(
         c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
-        method='highs-ipm',
+        method='highs-ds',
         options={'primal_feasibility_tolerance': 1e-10,
                  'dual_feasibility_tolerance': 1e-10})
     if res.status == 2:

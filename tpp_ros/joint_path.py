@@ -48,9 +48,13 @@ class JointPath:
         self._q_ref = q_ref
 
     @classmethod
-    def build(cls, robot: RobotModel, path: Path, s: np.ndarray, branch: str = 'auto'):
-        """Choose the branch on the grid ``s`` and return (JointPath, JointSamples on s)."""
-        p, p_s, p_ss = path.evaluate(s)
+    def build(cls, robot: RobotModel, path: Path, s: np.ndarray, branch: str = 'auto',
+              piece=None):
+        """Choose the branch on the grid ``s`` and return (JointPath, JointSamples on s).
+
+        ``piece`` is the path piece of each node (see :meth:`Path.grid`).
+        """
+        p, p_s, p_ss = path.evaluate(s, piece)
         if robot.dof != 3:
             raise TppError('robot_model', f'following a position path needs 3 joints, the model '
                            f'has {robot.dof}')

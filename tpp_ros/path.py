@@ -44,8 +44,13 @@ class Path:
 
     length: float
 
-    def evaluate(self, s):
-        """Return p, p_s, p_ss at the path positions ``s``, each of shape (N, 3)."""
+    def evaluate(self, s, piece=None):
+        """Return p, p_s, p_ss at the path positions ``s``, each of shape (N, 3).
+
+        ``piece`` (optional, (N,) int) says which smooth piece each s belongs to, for points
+        on a junction where the two sides differ; by default a junction belongs to the later
+        piece.
+        """
         raise NotImplementedError
 
     @property
@@ -62,6 +67,33 @@ class Path:
         """Return the smooth pieces in order (a single curve is its own only piece)."""
         return [self]
 
+    def grid(self, intervals: int):
+        """Grid of about ``intervals`` intervals: uniform in s on each piece, every junction a
+        node twice (once per side, a zero-length interval between), so that a jump of the
+        curvature (or a corner) lies exactly on the grid.
+
+        Returns (s, piece index per node, junction node pairs, corner node pairs).
+        """
+        lengths = self.piece_lengths
+        counts = np.maximum(1, np.round(intervals * lengths / lengths.sum()).astype(int))
+        s, piece = [], []
+        start = 0.0
+        for k, (length, count) in enumerate(zip(lengths, counts)):
+            local = np.linspace(0.0, length, count + 1)
+            local[-1] = length
+            s.append(start + local)
+            piece.append(np.full(count + 1, k))
+            start += length
+        s = np.concatenate(s)
+        piece = np.concatenate(piece)
+        ends = np.cumsum(counts + 1)[:-1]          # first node of each later piece
+        junctions = [(int(e) - 1, int(e)) for e in ends]
+        stops = set(np.round(self.stop_s, 12))
+        corners = [pair for pair, js in zip(junctions, np.cumsum(lengths)[:-1])
+                   if round(float(js), 12) in stops]
+        s[ends] = s[ends - 1]                      # exactly the same position on both sides
+        return s, piece, junctions, corners
+
 
 class LinePath(Path):
     """Straight line p(s) = p0 + s (p1 - p0)/|p1 - p0|."""
@@ -77,7 +109,7 @@ class LinePath(Path):
         self.direction = delta / self.length
         self.control_points = pts
 
-    def evaluate(self, s):
+    def evaluate(self, s, piece=None):
         """Return p, p_s, p_ss (the last is zero on a line)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         p = self.start + s[:, None] * self.direction
@@ -137,7 +169,7 @@ class BezierPath(Path):
             u = np.clip(u - step, u0, u0 + du)
         return u
 
-    def evaluate(self, s):
+    def evaluate(self, s, piece=None):
         """Return p, p_s, p_ss by the chain rule through u(s) (Eq. 18)."""
         u = self.parameter(np.atleast_1d(s))
         p = self.point(u)
@@ -194,11 +226,14 @@ class CompositePath(Path):
         """Return the pieces in order."""
         return list(self._pieces)
 
-    def evaluate(self, s):
-        """Evaluate each s on the piece it falls in (junction points on the later piece)."""
+    def evaluate(self, s, piece=None):
+        """Evaluate each s on its piece (by default a junction point on the later piece)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        idx = np.clip(np.searchsorted(self._starts, s, side='right') - 1, 0,
-                      len(self._pieces) - 1)
+        if piece is None:
+            idx = np.clip(np.searchsorted(self._starts, s, side='right') - 1, 0,
+                          len(self._pieces) - 1)
+        else:
+            idx = np.asarray(piece)
         out = [np.empty((len(s), 3)) for _ in range(3)]
         for k, piece in enumerate(self._pieces):
             sel = idx == k

@@ -59,8 +59,8 @@ _X_HUGE = 1e9        # stands for "no bound" on x = s_dot^2 (m^2/s^2)
 
 @dataclass(frozen=True)
 class SwitchingPoint:
-    """A switching point: where the optimal profile changes between max. acceleration and
-    max. deceleration. ``kind`` is one of ``tangent`` (Eq. 24-25), ``discontinuity`` (of the
+    """Where the optimal profile changes between maximum acceleration and deceleration.
+ ``kind`` is one of ``tangent`` (Eq. 24-25), ``discontinuity`` (of the
     maximum-velocity curve), ``zero_inertia`` (some m_i(s) = 0), ``velocity_limit``,
     ``corner`` (the arm must stop) or ``accel_to_decel`` (a forward curve meets a backward one).
     """
@@ -374,8 +374,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     """Compute the time-optimal s_dot(s) for the constraint rows (Section 6)."""
     s = rows.s
     K = len(s) - 1
-    if K < 1 or (np.diff(s) <= 0.0).any():
-        raise TppError('invalid_input', 'the grid needs at least 2 nodes, strictly increasing')
+    if K < 1 or (np.diff(s) < 0.0).any() or s[-1] <= s[0]:
+        raise TppError('invalid_input', 'the grid needs at least 2 nodes, in increasing order')
     _check_holding(rows)
     poly = interval_polygons(rows)
     mvc = max_velocity_curve(rows)
@@ -388,25 +388,18 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     X[-1] = min(X[-1], x_end)
     sweeper = _Sweeper(poly, X)
     env = X.copy()
-    meets = []
 
     k, xs, _ = sweeper.forward(0, X[0])
     _apply(env, k, xs)
     candidates = switching_points(poly, X)
-    used = []
     for kc in candidates:
         if env[kc] < X[kc] * (1.0 - 1e-12):
             continue          # already under an earlier curve: its curves lie above that one
-        used.append(int(kc))
-        k, xs, why = sweeper.backward(int(kc), X[kc], stop=env)
-        if why == 'met':
-            meets.append(k)
+        k, xs, _ = sweeper.backward(int(kc), X[kc], stop=env)
         _apply(env, k, xs)
         k, xs, _ = sweeper.forward(int(kc), X[kc])
         _apply(env, k, xs)
-    k, xs, why = sweeper.backward(K, X[-1], stop=env)
-    if why == 'met':
-        meets.append(k)
+    k, xs, _ = sweeper.backward(K, X[-1], stop=env)
     _apply(env, k, xs)
 
     method = 'switching_points'
@@ -417,8 +410,6 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
         _, env, _ = sweeper.forward(0, X[0], cap=kc, clip=True)
         method = 'reachability'
         violation = interval_violation(poly, env)
-        meets = []
-        used = [int(k) for k in np.flatnonzero(env >= X * (1.0 - 1e-9)) if 0 < k < K]
         if violation.max() > _VIOLATION_TOL:
             k = int(np.argmax(violation))
             raise TppError('torque_infeasible', 'no admissible velocity profile found (the '
@@ -431,7 +422,7 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                        'limits', s=s[k])
     u_left, u_right = end_accelerations(rows, env)
     law = TimeLaw.from_profile(s, env, u_left, u_right)
-    points = _classify(rows, env, X, used, meets, corner_nodes, junction_nodes)
+    points = _classify(poly, rows, env, X, corner_nodes, junction_nodes)
     stats = {'candidates': int(len(candidates)), 'integrations': sweeper.calls,
              'integrated_nodes': sweeper.steps, 'max_violation': float(max(violation.max(), 0.0))}
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
@@ -451,31 +442,68 @@ def _check_holding(rows: ConstraintRows):
                        joint=name.split(' ', 1)[1])
 
 
-def _classify(rows, x, X, used, meets, corner_nodes, junction_nodes):
-    """Name the switching points that shaped the profile."""
-    K = len(x) - 1
+def _curve_kind(rows, k, X, corner, junction):
+    """Name what makes the maximum-velocity curve admit a switch at node k."""
+    K = len(X) - 1
+    if k in corner:
+        return 'corner'
+    if k in junction:
+        return 'discontinuity'
+    if np.isfinite(rows.x_cap[k]) and rows.x_cap[k] <= X[k] * (1.0 + 1e-6):
+        return 'velocity_limit'
+    lo_k, hi_k = max(k - 2, 0), min(k + 2, K)
+    torque_c = rows.c[lo_k:hi_k + 1, rows.is_torque]
+    if (np.sign(torque_c) != np.sign(torque_c[0])).any():
+        return 'zero_inertia'
+    return 'tangent'
+
+
+def _classify(poly, rows, x, X, corner_nodes, junction_nodes):
+    """Find the switching points of the final profile from what each interval does.
+
+    An interval is at maximum acceleration (A), maximum deceleration (D), both (on the
+    maximum-velocity curve, B) or neither (N: where a forward and a backward curve meet).
+    A run of A followed by one of D is an acceleration-to-deceleration switch; D followed by A
+    is a switching point on the curve (Eq. 24-25), named by :func:`_curve_kind`.
+    """
     corner = set(int(k) for k in corner_nodes)
     junction = set(int(k) for k in junction_nodes)
-    torque_c = rows.c[:, rows.is_torque]
-    points = []
-    last = -10
-    for k in used:
-        if not (x[k] >= X[k] * (1.0 - 1e-9)) or k - last <= 1:
-            last = k if x[k] >= X[k] * (1.0 - 1e-9) else last
-            continue
-        last = k
-        lo_k, hi_k = max(k - 1, 0), min(k + 1, K)
-        if k in corner:
-            kind = 'corner'
-        elif k in junction or k + 1 in junction or k - 1 in junction:
-            kind = 'discontinuity'
-        elif np.isfinite(rows.x_cap[k]) and rows.x_cap[k] <= X[k] * (1.0 + 1e-9):
-            kind = 'velocity_limit'
-        elif (np.sign(torque_c[lo_k]) != np.sign(torque_c[hi_k])).any():
-            kind = 'zero_inertia'
+    fwd = _step(poly.fwd_a, poly.fwd_b, x[:-1])
+    bwd = _step(poly.bwd_a, poly.bwd_b, x[1:])
+    tol = 1e-9 * (1.0 + x)
+    acc = x[1:] >= fwd - tol[1:]
+    dec = x[:-1] >= bwd - tol[:-1]
+    real = poly.ds > 0.0
+    label = np.where(acc & dec, 'B', np.where(acc, 'A', np.where(dec, 'D', 'N')))
+    idx = np.flatnonzero(real)
+    runs = []                      # (label, first interval, last interval)
+    for k in idx:
+        if runs and runs[-1][0] == label[k]:
+            runs[-1][2] = k
         else:
-            kind = 'tangent'
-        points.append(SwitchingPoint(s=float(rows.s[k]), kind=kind, index=int(k)))
-    for k in meets:
-        points.append(SwitchingPoint(s=float(rows.s[k]), kind='accel_to_decel', index=int(k)))
-    return tuple(sorted(points, key=lambda p: p.s))
+            runs.append([label[k], k, k])
+    points = []
+    bangs = [i for i, r in enumerate(runs) if r[0] in 'AD']
+    for i0, i1 in zip(bangs[:-1], bangs[1:]):
+        first, last = runs[i0], runs[i1]
+        lo_node, hi_node = first[2] + 1, last[1]       # nodes between the two bang arcs
+        ride = [r for r in runs[i0 + 1:i1] if r[0] == 'B' and r[2] - r[1] >= 3]
+        if ride:
+            for r in ride:
+                for k in (r[1], r[2] + 1):
+                    points.append(SwitchingPoint(float(rows.s[k]),
+                                                 _curve_kind(rows, k, X, corner, junction), k))
+        elif first[0] == 'A' and last[0] == 'D':
+            k = (lo_node + hi_node) // 2
+            s_mid = 0.5 * (rows.s[lo_node] + rows.s[hi_node]) if hi_node > lo_node \
+                else float(rows.s[lo_node])
+            points.append(SwitchingPoint(float(s_mid), 'accel_to_decel', int(k)))
+        elif first[0] == 'D' and last[0] == 'A':
+            window = np.arange(max(lo_node - 1, 0), min(hi_node + 1, len(x) - 1) + 1)
+            ratio = np.divide(x[window], X[window], out=np.zeros(len(window)),
+                              where=X[window] > 0.0)
+            ratio[X[window] == 0.0] = 1.0
+            k = int(window[np.argmax(ratio)])
+            points.append(SwitchingPoint(float(rows.s[k]),
+                                         _curve_kind(rows, k, X, corner, junction), k))
+    return tuple(points)

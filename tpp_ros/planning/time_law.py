@@ -97,14 +97,25 @@ class TimeLaw:
         k = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, len(self.dt) - 1)
         tau = t - self.t[k]
         ds = self.s[k + 1] - self.s[k]
-        x0, uL, uR = self.x[k], self.u_left[k], self.u_right[k]
-        gamma = np.divide(uR - uL, ds, out=np.zeros_like(ds), where=ds > 0.0)
-        # Newton on t(r) = tau, started from the constant-acceleration solution.
-        v0 = np.sqrt(x0)
-        r = np.clip(v0 * tau + 0.5 * (uL + uR) * 0.5 * tau * tau, 0.0, ds)
-        for _ in range(6):
-            err = _time_to(x0, uL, gamma, r) - tau
-            speed = np.sqrt(_quadratic_x(x0, uL, gamma, r))
-            r = np.clip(r - err * speed, 0.0, ds)
-        x = _quadratic_x(x0, uL, gamma, r)
-        return self.s[k] + r, np.sqrt(x), uL + gamma * r
+        gamma = np.divide(self.u_right[k] - self.u_left[k], ds, out=np.zeros_like(ds),
+                          where=ds > 0.0)
+        # Solve from the nearer end of the interval (in time), so that a start or a stop
+        # (x = 0 at that end, where dt/ds is infinite) is always the well-conditioned side.
+        from_right = tau > 0.5 * self.dt[k]
+        x0 = np.where(from_right, self.x[k + 1], self.x[k])
+        u0 = np.where(from_right, -self.u_right[k], self.u_left[k])
+        elapsed = np.where(from_right, self.dt[k] - tau, tau)
+        r_end = _distance_after(x0, u0, gamma, elapsed, ds)
+        x = _quadratic_x(x0, u0, gamma, r_end)
+        r = np.where(from_right, ds - r_end, r_end)
+        return self.s[k] + r, np.sqrt(x), self.u_left[k] + gamma * r
+
+
+def _distance_after(x0, u0, gamma, elapsed, ds):
+    """Distance r travelled in time ``elapsed`` from an end with x0, initial s_ddot u0."""
+    r = np.clip(np.sqrt(x0) * elapsed + 0.5 * u0 * elapsed ** 2, 0.0, ds)
+    for _ in range(8):
+        err = _time_to(x0, u0, gamma, r) - elapsed
+        speed = np.sqrt(_quadratic_x(x0, u0, gamma, r))
+        r = np.clip(r - err * speed, 0.0, ds)
+    return r

@@ -3,9 +3,16 @@
 The hot path uses a recursive Newton-Euler formulation in base-frame coordinates: O(n) per
 configuration and vectorised over the batch. ``tpp_ros.robot.lagrange_euler`` is the paper's
 Lagrange-Euler form of the same equations; the tests check one against the other.
+
+The recursion is split in two: :class:`LinkGeometry` holds what depends on q only (axes,
+origins, centres of mass, inertia tensors in the base frame), and :func:`newton_euler` runs the
+velocity-dependent passes for ``k`` sets of (q_dot, q_ddot, gravity) at once over the same
+configurations, which is how Eq. 21's three terms come from one call.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -13,74 +20,101 @@ from tpp_ros.robot.kinematics import cross, Frames, frames
 from tpp_ros.robot.model import RobotModel
 
 
-def inverse_dynamics(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                     gravity=True, fr: Frames | None = None) -> np.ndarray:
-    """Joint torques (forces for prismatic joints) for each state, shape (N, n).
+@dataclass(frozen=True)
+class LinkGeometry:
+    """Configuration-dependent quantities of each link, base coordinates, shape (N, n, ...)."""
 
-    ``gravity`` is True (the model's gravity), False, or an (N, 3) array of gravity vectors,
-    one per state (lets one call compute several terms of Eq. 21 at once). Includes the
-    actuator inertia I^a q'' of Eq. 16 when the model has any.
+    z: np.ndarray         # (N, n+1, 3) frame z axes
+    o: np.ndarray         # (N, n+1, 3) frame origins
+    com: np.ndarray       # (N, n, 3) centres of mass
+    inertia: np.ndarray   # (N, n, 3, 3) inertia tensors about the centres of mass
+
+
+def link_geometry(robot: RobotModel, fr: Frames) -> LinkGeometry:
+    """Rotate each link's centre of mass and inertia into the base frame."""
+    R = fr.T[:, 1:, :3, :3]
+    com = (R @ robot.com[None, :, :, None])[..., 0] + fr.o[:, 1:]
+    inertia = R @ robot.inertia[None] @ np.swapaxes(R, -1, -2)
+    return LinkGeometry(z=fr.z, o=fr.o, com=com, inertia=inertia)
+
+
+def _matvec(A, v):
+    """(N, 3, 3) x (k, N, 3) -> (k, N, 3), written out (einsum is slow for 3x3)."""
+    return (A * v[..., None, :]).sum(axis=-1)
+
+
+def newton_euler(robot: RobotModel, geom: LinkGeometry, qd: np.ndarray, qdd: np.ndarray,
+                 base_acc: np.ndarray) -> np.ndarray:
+    """Recursive Newton-Euler for k motion sets sharing the configurations of ``geom``.
+
+    ``qd``, ``qdd`` have shape (k, N, n); ``base_acc`` (k, N, 3) or broadcastable is the
+    fictitious base acceleration (minus gravity). Returns torques (k, N, n).
     """
-    q, qd, qdd = np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd)
-    fr = frames(robot, q) if fr is None else fr
     n = robot.dof
-    N = q.shape[0]
-    R = fr.T[:, 1:, :3, :3]                       # (N, n, 3, 3) link frame orientations
-    z, o = fr.z, fr.o
-    com = np.einsum('nkij,kj->nki', R, robot.com) + o[:, 1:]   # centres of mass, base frame
-
-    # Forward pass: link angular velocity/acceleration and centre-of-mass acceleration.
-    omega = np.zeros((N, 3))
-    alpha = np.zeros((N, 3))
-    if gravity is True:
-        gravity = robot.gravity
-    elif gravity is False:
-        gravity = np.zeros(3)
-    acc_o = -np.broadcast_to(gravity, (N, 3))   # a fictitious base acceleration -g
+    z, o, com = geom.z, geom.o, geom.com
+    shape = qd.shape[:-1] + (3,)
+    omega = np.zeros(shape)
+    alpha = np.zeros(shape)
+    acc_o = np.broadcast_to(base_acc, shape)
     omegas, alphas, acc_com = [], [], []
     for i in range(n):
         zi = z[:, i]
         r = o[:, i + 1] - o[:, i]
+        qd_z = qd[..., i:i + 1] * zi
         if robot.revolute[i]:
-            omega_new = omega + qd[:, i:i + 1] * zi
-            alpha = alpha + qdd[:, i:i + 1] * zi + cross(omega, qd[:, i:i + 1] * zi)
-            omega = omega_new
+            alpha = alpha + qdd[..., i:i + 1] * zi + cross(omega, qd_z)
+            omega = omega + qd_z
             acc_o = acc_o + cross(alpha, r) + cross(omega, cross(omega, r))
         else:
             acc_o = (acc_o + cross(alpha, r) + cross(omega, cross(omega, r))
-                     + 2.0 * cross(omega, qd[:, i:i + 1] * zi) + qdd[:, i:i + 1] * zi)
+                     + 2.0 * cross(omega, qd_z) + qdd[..., i:i + 1] * zi)
         rc = com[:, i] - o[:, i + 1]
         acc_com.append(acc_o + cross(alpha, rc) + cross(omega, cross(omega, rc)))
         omegas.append(omega)
         alphas.append(alpha)
 
-    # Backward pass: force and moment (about the joint's origin o_i) on each link.
-    tau = np.empty((N, n))
-    force = np.zeros((N, 3))
-    moment = np.zeros((N, 3))
+    tau = np.empty(qd.shape)
+    force = np.zeros(shape)
+    moment = np.zeros(shape)
     for i in reversed(range(n)):
-        Ib = R[:, i] @ robot.inertia[i] @ np.swapaxes(R[:, i], 1, 2)
         f_link = robot.mass[i] * acc_com[i]
+        Ib = geom.inertia[:, i]
         w = omegas[i]
-        Iw = np.einsum('nij,nj->ni', Ib, w)
-        Ia = np.einsum('nij,nj->ni', Ib, alphas[i])
         moment = (moment + cross(o[:, i + 1] - o[:, i], force)
-                  + cross(com[:, i] - o[:, i], f_link) + Ia + cross(w, Iw))
+                  + cross(com[:, i] - o[:, i], f_link)
+                  + _matvec(Ib, alphas[i]) + cross(w, _matvec(Ib, w)))
         force = force + f_link
         axis_load = moment if robot.revolute[i] else force
-        tau[:, i] = np.einsum('ni,ni->n', axis_load, z[:, i])
+        tau[..., i] = (axis_load * z[:, i]).sum(axis=-1)
     return tau + robot.actuator_inertia * qdd
+
+
+def inverse_dynamics(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                     gravity=True, fr: Frames | None = None) -> np.ndarray:
+    """Joint torques (forces for prismatic joints) for each state, shape (N, n).
+
+    ``gravity`` is True (the model's gravity), False, or an (N, 3) array of gravity vectors,
+    one per state. Includes the actuator inertia I^a q'' of Eq. 16 when the model has any.
+    """
+    q, qd, qdd = np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd)
+    fr = frames(robot, q) if fr is None else fr
+    if gravity is True:
+        gravity = robot.gravity
+    elif gravity is False:
+        gravity = np.zeros(3)
+    base_acc = -np.broadcast_to(gravity, (q.shape[0], 3))
+    geom = link_geometry(robot, fr)
+    return newton_euler(robot, geom, qd[None], qdd[None], base_acc[None])[0]
 
 
 def mass_matrix(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     """Joint-space inertia matrix M(q) of Eq. 19, shape (N, n, n) (column j = tau for q''=e_j)."""
     q = np.atleast_2d(q)
     N, n = q.shape
-    qs = np.repeat(q, n, axis=0)
-    fr = frames(robot, qs)
-    unit = np.tile(np.eye(n), (N, 1))
-    cols = inverse_dynamics(robot, qs, np.zeros_like(qs), unit, gravity=False, fr=fr)
-    return np.swapaxes(cols.reshape(N, n, n), 1, 2)
+    geom = link_geometry(robot, frames(robot, q))
+    unit = np.broadcast_to(np.eye(n)[:, None, :], (n, N, n))
+    cols = newton_euler(robot, geom, np.zeros((n, N, n)), unit, np.zeros(3))
+    return np.transpose(cols, (1, 2, 0))
 
 
 def coriolis_centrifugal(robot: RobotModel, q: np.ndarray, qd: np.ndarray) -> np.ndarray:

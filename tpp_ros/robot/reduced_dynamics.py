@@ -8,15 +8,16 @@ q_ddot = q' s_ddot + q'' s_dot^2 (Eq. 20), so Eq. 19 becomes, per joint,
     b(s) = M(q) q'' + q'^T C(q) q'
     g(s) = G(q)
 
-Because inverse dynamics is linear in q_ddot and in gravity, all three come from one batched
-Newton-Euler call on 3N stacked states.
+Inverse dynamics is linear in q_ddot and in gravity, so the three are one Newton-Euler call
+with three motion sets on the same configurations: (0, q', no gravity), (q', q'', no gravity)
+and (0, 0, gravity).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tpp_ros.robot.dynamics import inverse_dynamics
+from tpp_ros.robot.dynamics import link_geometry, newton_euler
 from tpp_ros.robot.kinematics import Frames, frames
 from tpp_ros.robot.model import RobotModel
 
@@ -24,14 +25,11 @@ from tpp_ros.robot.model import RobotModel
 def reduced_dynamics(robot: RobotModel, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
                      fr: Frames | None = None):
     """Return m, b, g of Eq. 21, each of shape (N, n)."""
-    N = q.shape[0]
     fr = frames(robot, q) if fr is None else fr
+    geom = link_geometry(robot, fr)
     zero = np.zeros_like(q)
-    stacked = Frames(T=np.concatenate((fr.T,) * 3), z=np.concatenate((fr.z,) * 3),
-                     o=np.concatenate((fr.o,) * 3), p=np.concatenate((fr.p,) * 3))
-    grav = np.zeros((3 * N, 3))
-    grav[2 * N:] = robot.gravity
-    tau = inverse_dynamics(robot, np.concatenate((q, q, q)),
-                           np.concatenate((zero, dq, zero)),
-                           np.concatenate((dq, ddq, zero)), gravity=grav, fr=stacked)
-    return tau[:N], tau[N:2 * N], tau[2 * N:]
+    base_acc = np.zeros((3, 1, 3))
+    base_acc[2, 0] = -robot.gravity
+    tau = newton_euler(robot, geom, np.stack((zero, dq, zero)), np.stack((dq, ddq, zero)),
+                       base_acc)
+    return tau[0], tau[1], tau[2]

@@ -1,0 +1,163 @@
+"""The whole planning pipeline, one stage per step (see docs/design.md).
+
+control points -> path (arc length) -> joint path (IK branch, q, q', q'') -> reduced dynamics
+(m, b, g of Eq. 21) -> constraint rows -> phase-plane profile (Eq. 23-26) -> time law ->
+sampled trajectory; plus the conventional trapezoid for comparison.
+
+Pure numpy/scipy: no ROS here. ``plan_path`` is what the CLI and the ROS node call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import time
+
+import numpy as np
+
+from tpp_ros.errors import TppError
+from tpp_ros.joint_path import JointPath, JointSamples
+from tpp_ros.path import Path, path_from_points
+from tpp_ros.planning.constraints import build_constraints, ConstraintRows
+from tpp_ros.planning.conventional import fastest_trapezoid, TrapezoidProfile
+from tpp_ros.planning.phase_plane import PhasePlaneProfile, time_optimal_profile
+from tpp_ros.robot.model import RobotModel
+from tpp_ros.robot.reduced_dynamics import reduced_dynamics
+from tpp_ros.sampling import sample_trajectory, Trajectory
+
+#: Default number of grid intervals along the path (see docs/reproduction.md for the
+#: convergence study behind it).
+DEFAULT_GRID_POINTS = 1000
+#: Default sample period of the published trajectory, s.
+DEFAULT_SAMPLE_PERIOD = 0.01
+#: Fewest grid intervals accepted.
+MIN_GRID_POINTS = 10
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Options of one planning request."""
+
+    grid_points: int = DEFAULT_GRID_POINTS
+    sample_period: float = DEFAULT_SAMPLE_PERIOD
+    branch: str = 'auto'
+    start_speed: float = 0.0      # path speed at s = 0, m/s
+    end_speed: float = 0.0        # path speed at s = L, m/s
+    conventional: bool = True     # also compute the trapezoid for comparison
+
+    def validated(self) -> 'PlanOptions':
+        """Return self, or raise TppError('invalid_input') naming the bad option."""
+        if isinstance(self.grid_points, bool) or not isinstance(self.grid_points,
+                                                                (int, np.integer)):
+            raise TppError('invalid_input', f'grid_points must be an integer, got '
+                           f'{self.grid_points!r}')
+        if self.grid_points < MIN_GRID_POINTS:
+            raise TppError('invalid_input', f'grid_points must be at least {MIN_GRID_POINTS}, '
+                           f'got {self.grid_points}')
+        if not (np.isfinite(self.sample_period) and self.sample_period > 0.0):
+            raise TppError('invalid_input', f'sample_period must be a positive number of '
+                           f'seconds, got {self.sample_period!r}')
+        for name in ('start_speed', 'end_speed'):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise TppError('invalid_input', f'{name} must be >= 0 m/s, got {value!r}')
+        return self
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything a request produced; ``timings`` holds each stage's wall time in ms."""
+
+    robot: RobotModel
+    path: Path
+    joint_path: JointPath
+    grid: JointSamples
+    m: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+    rows: ConstraintRows
+    profile: PhasePlaneProfile
+    trajectory: Trajectory
+    conventional: TrapezoidProfile | None
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def cycle_time(self) -> float:
+        """Optimal cycle time, s (Eq. 26)."""
+        return self.profile.cycle_time
+
+    @property
+    def path_length(self) -> float:
+        """Path length, m."""
+        return self.path.length
+
+    @property
+    def conventional_cycle_time(self) -> float:
+        """Cycle time of the fastest admissible trapezoid, s (nan if not computed)."""
+        return float('nan') if self.conventional is None else self.conventional.cycle_time
+
+    @property
+    def max_torque_ratio(self) -> float:
+        """Largest tau / limit over the samples and joints (1.0 = at a limit)."""
+        return torque_ratio(self.robot, self.trajectory.tau)
+
+    def summary(self) -> dict:
+        """Plain-number summary for tables, JSON and status messages."""
+        return {
+            'robot': self.robot.name,
+            'path_length': self.path_length,
+            'cycle_time': self.cycle_time,
+            'conventional_cycle_time': self.conventional_cycle_time,
+            'grid_points': int(len(self.rows.s) - 1),
+            'ik_branch': self.joint_path.branch,
+            'method': self.profile.method,
+            'switching_points': [{'s': p.s, 'kind': p.kind}
+                                 for p in self.profile.switching_points],
+            'max_torque_ratio': self.max_torque_ratio,
+            'samples': int(len(self.trajectory.t)),
+            'timings_ms': dict(self.timings),
+        }
+
+
+def torque_ratio(robot: RobotModel, tau: np.ndarray) -> float:
+    """max over samples and joints of tau/tau_max (tau >= 0) or tau/tau_min (tau < 0)."""
+    ratio = np.where(tau >= 0.0, tau / robot.torque_max, tau / robot.torque_min)
+    return float(ratio.max()) if ratio.size else 0.0
+
+
+def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> Plan:
+    """Plan the time-optimal motion along the path through ``points`` (or a Path)."""
+    options = (options or PlanOptions()).validated()
+    timings = {}
+    clock = time.perf_counter()
+
+    def lap(name):
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = (now - clock) * 1e3
+        clock = now
+
+    path = points if isinstance(points, Path) else path_from_points(points)
+    s, piece, junctions, corners = path.grid(options.grid_points)
+    lap('path')
+    joint_path, grid = JointPath.build(robot, path, s, options.branch, piece)
+    lap('kinematics')
+    m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.frames)
+    lap('dynamics')
+    corner_nodes = [k for pair in corners for k in pair]
+    rows = build_constraints(s, m, b, g, robot.torque_min, robot.torque_max,
+                             robot.joint_names, dq=grid.dq, ddq=grid.ddq,
+                             velocity_max=robot.velocity_max,
+                             acceleration_max=robot.acceleration_max, stop_nodes=corner_nodes)
+    profile = time_optimal_profile(rows, x_start=options.start_speed ** 2,
+                                   x_end=options.end_speed ** 2, corner_nodes=corner_nodes,
+                                   junction_nodes=[k for pair in junctions for k in pair])
+    lap('phase_plane')
+    trajectory = sample_trajectory(joint_path, profile.time_law, options.sample_period)
+    lap('sampling')
+    conventional = None
+    if options.conventional:
+        conventional = fastest_trapezoid(rows) if not corners else None
+        lap('conventional')
+    return Plan(robot=robot, path=path, joint_path=joint_path, grid=grid, m=m, b=b, g=g,
+                rows=rows, profile=profile, trajectory=trajectory, conventional=conventional,
+                timings=timings)

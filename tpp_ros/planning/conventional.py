@@ -1,0 +1,135 @@
+"""The paper's "conventional control": a trapezoidal path-speed profile (Section 7).
+
+Definition used here (the paper only says "constant velocity and acceleration"): from rest,
+constant path acceleration s_ddot = +a until s_dot = v, constant s_dot = v, then constant
+s_ddot = -a to rest at the end (a triangle when v is never reached). Of all such profiles the
+fastest one whose every constraint row (joint torques; and velocity/acceleration limits where
+given) holds at every grid node. The same magnitude a is used to speed up and to slow down.
+
+For a given a, the cruise speed is the largest v whose acceleration phase [0, s1], cruise
+phase and deceleration phase [L - s1, L] (s1 = v^2 / 2a) are all admissible; the cycle time
+T(a) = (L + 2 s1) / v is then minimised over a (grid search, then bounded golden section).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from tpp_ros.errors import TppError
+from tpp_ros.planning.constraints import ConstraintRows
+
+
+@dataclass(frozen=True)
+class TrapezoidProfile:
+    """The fastest admissible trapezoid: acceleration a, cruise speed v, switch distance s1."""
+
+    acceleration: float   # m/s^2 (path)
+    speed: float          # m/s (path)
+    s1: float             # m: end of the acceleration phase
+    length: float         # m
+
+    @property
+    def cycle_time(self) -> float:
+        """Total time (L + 2 s1) / v."""
+        return (self.length + 2.0 * self.s1) / self.speed
+
+    def x(self, s):
+        """Path speed squared along s (for plotting beside the optimal profile)."""
+        s = np.asarray(s, dtype=float)
+        a, L = self.acceleration, self.length
+        return np.minimum.reduce([2.0 * a * s, np.full_like(s, self.speed ** 2),
+                                  2.0 * a * (L - s)]).clip(min=0.0)
+
+
+def _ok(rows: ConstraintRows, u, x):
+    """Rows satisfied at each node for accelerations u (A, K+1) and x (A, K+1)."""
+    tau = rows.c[None] * u[..., None] + rows.b[None] * x[..., None] + rows.g[None]
+    slack = 1e-12
+    rows_ok = ((tau <= rows.hi + slack) & (tau >= rows.lo - slack)).all(axis=-1)
+    return rows_ok & (x <= rows.x_cap * (1.0 + 1e-12))
+
+
+def _best_s1(rows: ConstraintRows, a: np.ndarray) -> np.ndarray:
+    """Largest admissible s1 for each acceleration in ``a`` (0 where none)."""
+    s = rows.s
+    L = s[-1] - s[0]
+    r = s - s[0]
+    A = a[:, None]
+    acc_ok = _ok(rows, np.broadcast_to(A, (len(a), len(s))), 2.0 * A * r)
+    dec_ok = _ok(rows, np.broadcast_to(-A, (len(a), len(s))), 2.0 * A * (L - r))
+    # Every node of the acceleration phase [0, s1] must pass: s1 <= last node before the
+    # first failure (and likewise for the deceleration phase from the end).
+    first_bad = np.argmin(acc_ok, axis=1)
+    acc_limit = np.where(acc_ok.all(axis=1), L, np.where(first_bad > 0, r[first_bad - 1], 0.0))
+    last_bad = len(r) - 1 - np.argmin(dec_ok[:, ::-1], axis=1)
+    dec_limit = np.where(dec_ok.all(axis=1), L,
+                         np.where(last_bad < len(r) - 1, L - r[np.minimum(last_bad + 1,
+                                                                         len(r) - 1)], 0.0))
+    s1_max = np.minimum.reduce([acc_limit, dec_limit, np.full(len(a), 0.5 * L)])
+    # Cruise at x = 2 a s1 must hold on nodes with min(r, L - r) > s1.
+    cruise_cap = _cruise_cap(rows)
+    dist = np.minimum(r, L - r)
+    order = np.argsort(-dist)
+    d_sorted = dist[order]
+    phi = np.minimum.accumulate(cruise_cap[order])          # min cap over nodes with d >= d_i
+    # Segment i: s1 in [d_sorted[i+1], d_sorted[i]) sees the cap phi[i] (nodes 0..i).
+    seg_hi = d_sorted
+    seg_lo = np.concatenate((d_sorted[1:], [0.0]))
+    cand = np.minimum(np.minimum(seg_hi[None], phi[None] / (2.0 * A)), s1_max[:, None])
+    feasible = cand >= seg_lo[None]
+    best = np.where(feasible, cand, 0.0).max(axis=1)
+    return np.where(s1_max > 0.0, np.maximum(best, 0.0), 0.0)
+
+
+def _cruise_cap(rows: ConstraintRows) -> np.ndarray:
+    """Largest x with s_ddot = 0 at each node: b x + g in [lo, hi]."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        up = np.where(rows.b > 0.0, (rows.hi - rows.g) / rows.b,
+                      np.where(rows.b < 0.0, (rows.lo - rows.g) / rows.b, np.inf))
+    return np.minimum(up.min(axis=1), rows.x_cap)
+
+
+def _time(rows, a):
+    s1 = _best_s1(rows, np.atleast_1d(a))
+    L = rows.s[-1] - rows.s[0]
+    v = np.sqrt(2.0 * np.atleast_1d(a) * s1)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(s1 > 0.0, (L + 2.0 * s1) / v, np.inf), s1
+
+
+def fastest_trapezoid(rows: ConstraintRows) -> TrapezoidProfile:
+    """Return the fastest admissible trapezoidal path-speed profile (see module docstring)."""
+    # Upper bound on a: the start (x = 0) must admit s_ddot = a, the end s_ddot = -a.
+    a_max = _start_acceleration_bound(rows)
+    if not a_max > 0.0:
+        raise TppError('torque_infeasible', 'no constant acceleration can start the motion',
+                       s=rows.s[0])
+    grid = a_max * np.logspace(-4, 0, 81)
+    times, _ = _time(rows, grid)
+    i = int(np.argmin(times))
+    if not np.isfinite(times[i]):
+        raise TppError('torque_infeasible', 'no admissible trapezoidal profile')
+    lo = np.log(grid[max(i - 1, 0)])
+    hi = np.log(grid[min(i + 1, len(grid) - 1)])
+    res = minimize_scalar(lambda la: float(_time(rows, np.exp(la))[0][0]), bounds=(lo, hi),
+                          method='bounded', options={'xatol': 1e-10})
+    best_a = float(np.exp(res.x)) if res.fun < times[i] else float(grid[i])
+    t, s1 = _time(rows, best_a)
+    return TrapezoidProfile(acceleration=best_a, speed=float(np.sqrt(2.0 * best_a * s1[0])),
+                            s1=float(s1[0]), length=float(rows.s[-1] - rows.s[0]))
+
+
+def _start_acceleration_bound(rows: ConstraintRows) -> float:
+    """Largest a admissible at both ends at rest (c a + g within limits)."""
+    bounds = []
+    for k, sign in ((0, 1.0), (-1, -1.0)):
+        c = rows.c[k] * sign
+        g = rows.g[k]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            up = np.where(c > 0.0, (rows.hi - g) / c, np.where(c < 0.0, (rows.lo - g) / c,
+                                                                 np.inf))
+        bounds.append(up.min())
+    return float(min(bounds))
