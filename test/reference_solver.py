@@ -6,7 +6,8 @@ planner (a phase-plane switching-point integrator): it never integrates
 maximum-acceleration / maximum-deceleration curves, never searches for
 switching points and never touches the maximum-velocity curve explicitly.
 Instead the whole problem is posed as ONE sparse linear program and handed to
-a general-purpose LP solver (HiGHS via :func:`scipy.optimize.linprog`).  A bug
+a general-purpose LP solver (HiGHS via :func:`scipy.optimize.linprog`,
+dual simplex or interior point).  A bug
 in the integrator's switching logic, curve intersection or tangency handling
 therefore cannot be reproduced here; the two methods only have to agree
 because they solve the same mathematical problem.
@@ -90,7 +91,7 @@ def _as_rows(a, n_nodes, name):
     return a
 
 
-def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0):
+def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='auto'):
     """Solve the collocation-discretised TOPP problem as one sparse LP.
 
     Parameters
@@ -105,6 +106,14 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0):
         Upper bound on ``x = sdot**2`` at the nodes (``inf`` = none).
     x_start, x_end : float
         Boundary values of ``x``.
+    method : {'auto', 'highs-ds', 'highs-ipm', 'highs'}
+        HiGHS algorithm.  The optimum is unique, so this only affects speed.
+        Dual simplex needs about one pivot per node off the cap and each pivot
+        costs O(K) (the basis inverse of the ``x`` chain is dense), so it is
+        O(K^2) but predictable.  HiGHS' interior point method (IPX, iterative
+        linear algebra) is much faster when the rows reduce to plain bounds on
+        ``u`` (all ``b == 0``) and there is no finite ``x_cap``, but degrades
+        badly otherwise.  ``'auto'`` picks IPM in exactly that case.
 
     Returns
     -------
@@ -193,11 +202,17 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0):
 
     c = np.zeros(nvar)
     c[:n] = -1.0
+    options = {'primal_feasibility_tolerance': 1e-10,
+               'dual_feasibility_tolerance': 1e-10}
+    if method == 'auto':
+        method = 'highs-ipm' if (not np.any(b) and not np.any(np.isfinite(cap))) else 'highs-ds'
+    if method not in ('highs', 'highs-ds', 'highs-ipm'):
+        raise ValueError(f'unknown method {method!r}')
+    if method == 'highs-ds':
+        options['simplex_dual_edge_weight_strategy'] = 'dantzig'
     res = optimize.linprog(
         c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
-        method='highs-ds',
-        options={'primal_feasibility_tolerance': 1e-10,
-                 'dual_feasibility_tolerance': 1e-10})
+        method=method, options=options)
     if res.status == 2:
         raise ValueError(f'infeasible TOPP problem: {res.message}')
     if res.status != 0 or res.x is None:
@@ -253,7 +268,7 @@ class ReferenceTime:
 
 
 def reference_cycle_time(path_fn, grids=(2000, 4000, 8000), x_start=0.0, x_end=0.0,
-                         min_order=0.5, max_order=4.0):
+                         min_order=0.5, max_order=4.0, method='auto'):
     """Richardson-extrapolated optimal cycle time.
 
     ``path_fn(K)`` must return ``(s, m, b, g, lo, hi, x_cap)`` on a grid with
@@ -272,7 +287,8 @@ def reference_cycle_time(path_fn, grids=(2000, 4000, 8000), x_start=0.0, x_end=0
     times = []
     for K in grids:
         s, m, b, g, lo, hi, x_cap = path_fn(K)
-        _, T = lp_profile(s, m, b, g, lo, hi, x_cap=x_cap, x_start=x_start, x_end=x_end)
+        _, T = lp_profile(s, m, b, g, lo, hi, x_cap=x_cap, x_start=x_start, x_end=x_end,
+                          method=method)
         times.append(T)
     times = tuple(times)
 

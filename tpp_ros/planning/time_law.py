@@ -104,7 +104,7 @@ class TimeLaw:
         from_right = tau > 0.5 * self.dt[k]
         x0 = np.where(from_right, self.x[k + 1], self.x[k])
         u0 = np.where(from_right, -self.u_right[k], self.u_left[k])
-        elapsed = np.where(from_right, self.dt[k] - tau, tau)
+        elapsed = np.where(from_right, self.t[k + 1] - t, tau)
         r_end = _distance_after(x0, u0, gamma, elapsed, ds)
         x = _quadratic_x(x0, u0, gamma, r_end)
         r = np.where(from_right, ds - r_end, r_end)

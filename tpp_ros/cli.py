@@ -1,0 +1,136 @@
+"""``tpp-plan``: plan a path from the command line (by default the paper's example)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from tpp_ros import paper
+from tpp_ros.errors import TppError
+from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, plan_path, PlanOptions
+from tpp_ros.resources import default_robot_path
+from tpp_ros.robot.model import load_robot
+
+
+def parse_points(text: str) -> np.ndarray:
+    """Parse ``"x,y,z x,y,z ..."`` into an (n, 3) array."""
+    try:
+        pts = [[float(v) for v in item.split(',')] for item in text.split()]
+    except ValueError:
+        raise TppError('invalid_input', f'cannot read points {text!r}: use "x,y,z x,y,z ..."') \
+            from None
+    if not pts or any(len(p) != 3 for p in pts):
+        raise TppError('invalid_input', f'every point needs 3 coordinates: {text!r}')
+    return np.array(pts)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line options."""
+    parser = argparse.ArgumentParser(
+        prog='tpp-plan', description='Torque-limited time-optimal motion along a path. '
+        'Without --points, plans the paper\'s PUMA 560 example and compares with its figures.')
+    parser.add_argument('--robot', default=None, help='robot model YAML (default: the '
+                        'installed config/puma560.yaml)')
+    parser.add_argument('--points', default=None, help='control points "x,y,z x,y,z ..." in '
+                        'the base frame, m: 2 (line), 4 (cubic Bezier) or 3n+1 (composite)')
+    parser.add_argument('--grid', type=int, default=DEFAULT_GRID_POINTS,
+                        help=f'grid intervals along the path (default {DEFAULT_GRID_POINTS})')
+    parser.add_argument('--sample-period', type=float, default=DEFAULT_SAMPLE_PERIOD,
+                        help=f'trajectory sample period, s (default {DEFAULT_SAMPLE_PERIOD})')
+    parser.add_argument('--branch', default='auto', help='IK branch: auto, right_up, '
+                        'right_down, left_up, left_down (PUMA-type arms)')
+    parser.add_argument('--start-speed', type=float, default=0.0, help='path speed at the '
+                        'start, m/s (default 0: at rest)')
+    parser.add_argument('--end-speed', type=float, default=0.0, help='path speed at the end, '
+                        'm/s (default 0: at rest)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object instead '
+                        'of a table')
+    return parser
+
+
+def plan_json(plan, include_trajectory: bool = True) -> dict:
+    """The JSON form of a plan (see the README for the fields)."""
+    out = plan.summary()
+    if include_trajectory:
+        tr = plan.trajectory
+        out['trajectory'] = {'joint_names': list(tr.joint_names), 't': tr.t.tolist(),
+                             's': tr.s.tolist(), 'q': tr.q.tolist(), 'qd': tr.qd.tolist(),
+                             'qdd': tr.qdd.tolist(), 'tau': tr.tau.tolist()}
+    return out
+
+
+def _reduction(plan) -> float:
+    return 100.0 * (1.0 - plan.cycle_time / plan.conventional_cycle_time)
+
+
+def paper_table(curve, line) -> str:
+    """The reproduction table: ours beside the paper's figures."""
+    rep = paper.REPORTED
+    rows = [('Bezier path length (m)', curve.path_length, rep['path_length']),
+            ('optimal cycle time (s)', curve.cycle_time, rep['cycle_time']),
+            ('conventional cycle time (s)', curve.conventional_cycle_time,
+             rep['conventional_cycle_time']),
+            ('reduction (%)', _reduction(curve), rep['reduction_percent']),
+            ('straight line length (m)', line.path_length, rep['line_length']),
+            ('straight line optimal time (s)', line.cycle_time, rep['line_cycle_time']),
+            ('line minus Bezier time (s)', line.cycle_time - curve.cycle_time,
+             rep['line_cycle_time'] - rep['cycle_time'])]
+    lines = [f'{"":34s}{"tpp_ros":>10s}{"paper":>10s}']
+    lines += [f'{name:34s}{ours:10.3f}{theirs:10.3f}' for name, ours, theirs in rows]
+    return '\n'.join(lines)
+
+
+def plan_table(plan) -> str:
+    """A plan's key figures as text."""
+    out = [f'robot {plan.robot.name}, IK branch {plan.joint_path.branch}, '
+           f'{plan.summary()["grid_points"]} grid intervals ({plan.profile.method})',
+           f'path length            {plan.path_length:.4f} m',
+           f'optimal cycle time     {plan.cycle_time:.4f} s']
+    if plan.conventional is not None:
+        out.append(f'conventional (trapezoid) {plan.conventional_cycle_time:.4f} s '
+                   f'(a = {plan.conventional.acceleration:.3f} m/s^2, '
+                   f'v = {plan.conventional.speed:.3f} m/s), reduction {_reduction(plan):.1f} %')
+    out.append(f'max |torque| / limit   {plan.max_torque_ratio:.5f}')
+    sw = ', '.join(f'{p.kind} at s={p.s:.4f}' for p in plan.profile.switching_points)
+    out.append(f'switching points       {sw or "none"}')
+    total = sum(plan.timings.values())
+    out.append('plan time              ' + f'{total:.1f} ms (' + ', '.join(
+        f'{k} {v:.1f}' for k, v in plan.timings.items()) + ')')
+    return '\n'.join(out)
+
+
+def main(argv=None) -> int:
+    """Entry point of ``tpp-plan``; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        robot = load_robot(args.robot or default_robot_path())
+        options = PlanOptions(grid_points=args.grid, sample_period=args.sample_period,
+                              branch=args.branch, start_speed=args.start_speed,
+                              end_speed=args.end_speed)
+        if args.points is not None:
+            plan = plan_path(robot, parse_points(args.points), options)
+            print(json.dumps(plan_json(plan)) if args.json else plan_table(plan))
+            return 0
+        curve = plan_path(robot, paper.CONTROL_POINTS, options)
+        line = plan_path(robot, paper.CONTROL_POINTS[[0, 3]], options)
+    except TppError as exc:
+        print(f'tpp-plan: {exc}', file=sys.stderr)
+        return 2
+    if args.json:
+        out = plan_json(curve)
+        out['straight_line'] = plan_json(line, include_trajectory=False)
+        print(json.dumps(out))
+        return 0
+    print("The paper's example: PUMA 560 (3R), Bezier r0..r3 of Section 7, and the straight "
+          'line r0 -> r3\n')
+    print(paper_table(curve, line))
+    print('\nBezier:\n' + plan_table(curve))
+    print('\nStraight line:\n' + plan_table(line))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
