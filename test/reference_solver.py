@@ -64,7 +64,7 @@ import numpy as np
 from scipy import optimize, sparse
 
 
-__all__ = ['lp_profile', 'profile_time', 'reference_cycle_time', 'ReferenceTime']
+__all__ = ['lp_profile', 'profile_time', 'reference_cycle_time', 'richardson', 'ReferenceTime']
 
 
 def profile_time(s, x):
@@ -239,7 +239,7 @@ def _check_lattice(m, b, h):
 
 @dataclass
 class ReferenceTime:
-    """Result of :func:`reference_cycle_time`.
+    """Result of :func:`reference_cycle_time` / :func:`richardson`.
 
     Attributes
     ----------
@@ -255,7 +255,9 @@ class ReferenceTime:
         ``'richardson'`` (observed order), ``'first-order'`` (fallback),
         ``'converged'`` (grid differences at round-off) or ``'single-grid'``.
     error_estimate : float
-        ``|T - times[-1]|``, a crude bound on the finest grid's error.
+        ``|T - times[-1]|``, a crude indication of the finest grid's error.
+    profiles : tuple
+        ``(s, x)`` per grid if requested with ``keep_profiles=True``.
 
     """
 
@@ -264,46 +266,38 @@ class ReferenceTime:
     times: tuple
     order: object = None
     method: str = 'richardson'
-    error_estimate: float = field(default=0.0)
+    error_estimate: float = 0.0
+    profiles: tuple = field(default=(), repr=False)
 
 
-def reference_cycle_time(path_fn, grids=(2000, 4000, 8000), x_start=0.0, x_end=0.0,
-                         min_order=0.5, max_order=4.0, method='auto'):
-    """Richardson-extrapolated optimal cycle time.
+def richardson(grids, times, min_order=0.5, max_order=4.0):
+    """Extrapolate ``times[i]`` obtained with spacing ``h_i = 1 / grids[i]``.
 
-    ``path_fn(K)`` must return ``(s, m, b, g, lo, hi, x_cap)`` on a grid with
-    ``K`` intervals (``x_cap`` may be ``None``).  The grid spacing is taken as
-    proportional to ``1 / K``.  With three or more grids (the last three are
-    used) the order ``p`` is estimated from
-    ``(T1 - T2) / (T2 - T3) = (h1^p - h2^p) / (h2^p - h3^p)``; if it is not in
-    ``[min_order, max_order]`` (or the differences change sign) first-order
-    extrapolation from the two finest grids is used instead.
+    Model: ``T(h) = T* + C h^p``.  With three or more grids (the last three
+    are used) the order is the root of
+    ``(T1 - T2) / (T2 - T3) = (h1^p - h2^p) / (h2^p - h3^p)`` (closed form for
+    a constant refinement ratio).  If the differences change sign or ``p`` is
+    outside ``[min_order, max_order]``, first-order extrapolation from the two
+    finest grids is used instead; if those agree to round-off the finest time
+    is returned as is.
     """
     grids = tuple(int(k) for k in grids)
-    if not grids or any(k < 1 for k in grids):
-        raise ValueError('grids must be positive integers')
-    if list(grids) != sorted(set(grids)):
-        raise ValueError('grids must be strictly increasing')
-    times = []
-    for K in grids:
-        s, m, b, g, lo, hi, x_cap = path_fn(K)
-        _, T = lp_profile(s, m, b, g, lo, hi, x_cap=x_cap, x_start=x_start, x_end=x_end,
-                          method=method)
-        times.append(T)
-    times = tuple(times)
+    times = tuple(float(t) for t in times)
+    if not grids or len(grids) != len(times):
+        raise ValueError('grids and times must be non-empty and of equal length')
+    if any(k < 1 for k in grids) or list(grids) != sorted(set(grids)):
+        raise ValueError('grids must be strictly increasing positive integers')
 
     def result(T, order, method):
         return ReferenceTime(T=float(T), grids=grids, times=times, order=order,
                              method=method, error_estimate=abs(T - times[-1]))
 
-    if len(grids) == 1:
-        return result(times[0], None, 'single-grid')
+    if len(grids) == 1 or not all(math.isfinite(t) for t in times[-3:]):
+        return result(times[-1], None, 'single-grid')
     h = [1.0 / k for k in grids]
     T2, T3 = times[-2], times[-1]
     h2, h3 = h[-2], h[-1]
     d23 = T2 - T3
-    if not math.isfinite(T3):
-        return result(T3, None, 'single-grid')
     if abs(d23) <= 1e-13 * abs(T3):
         return result(T3, None, 'converged')
 
@@ -313,22 +307,44 @@ def reference_cycle_time(path_fn, grids=(2000, 4000, 8000), x_start=0.0, x_end=0
     if len(grids) < 3:
         return first_order()
     T1, h1 = times[-3], h[-3]
-    d12 = T1 - T2
-    rho = d12 / d23
+    rho = (T1 - T2) / d23
     if not rho > 0.0:
         return first_order()
-
-    def f(p):
-        return (h1 ** p - h2 ** p) / (h2 ** p - h3 ** p) - rho
-
     if math.isclose(h1 / h2, h2 / h3, rel_tol=1e-12):
         p = math.log(rho) / math.log(h2 / h3)
     else:
-        lo_p, hi_p = 1e-3, 20.0
-        if f(lo_p) * f(hi_p) > 0.0:
+        def f(q):
+            return (h1 ** q - h2 ** q) / (h2 ** q - h3 ** q) - rho
+
+        q_lo, q_hi = 1e-3, 20.0
+        if f(q_lo) * f(q_hi) > 0.0:
             return first_order()
-        p = optimize.brentq(f, lo_p, hi_p, xtol=1e-12)
+        p = optimize.brentq(f, q_lo, q_hi, xtol=1e-12)
     if not (min_order <= p <= max_order):
         return first_order()
-    T = T3 - d23 * h3 ** p / (h2 ** p - h3 ** p)
-    return result(T, float(p), 'richardson')
+    return result(T3 - d23 * h3 ** p / (h2 ** p - h3 ** p), float(p), 'richardson')
+
+
+def reference_cycle_time(path_fn, grids=(2000, 4000, 8000), x_start=0.0, x_end=0.0,
+                         method='auto', keep_profiles=False, **richardson_kw):
+    """Richardson-extrapolated optimal cycle time of a TOPP problem.
+
+    ``path_fn(K)`` must return ``(s, m, b, g, lo, hi, x_cap)`` on a grid with
+    ``K`` intervals (``x_cap`` may be ``None``); the grid spacing is taken as
+    proportional to ``1 / K``.  Each grid is solved with :func:`lp_profile`
+    and the times are combined by :func:`richardson` (observed order from
+    three grids, first-order fallback).  Returns a :class:`ReferenceTime`.
+    """
+    grids = tuple(int(k) for k in grids)
+    times = []
+    profiles = []
+    for K in grids:
+        s, m, b, g, lo, hi, x_cap = path_fn(K)
+        x, T = lp_profile(s, m, b, g, lo, hi, x_cap=x_cap, x_start=x_start, x_end=x_end,
+                          method=method)
+        times.append(T)
+        if keep_profiles:
+            profiles.append((np.asarray(s, dtype=float), x))
+    res = richardson(grids, times, **richardson_kw)
+    res.profiles = tuple(profiles)
+    return res

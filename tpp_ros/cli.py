@@ -86,7 +86,7 @@ def paper_table(curve, line) -> str:
 def plan_table(plan) -> str:
     """A plan's key figures as text."""
     out = [f'robot {plan.robot.name}, IK branch {plan.joint_path.branch}, '
-           f'{plan.summary()["grid_points"]} grid intervals ({plan.profile.method})',
+           f'{plan.summary()["grid_points"]} grid intervals',
            f'path length            {plan.path_length:.4f} m',
            f'optimal cycle time     {plan.cycle_time:.4f} s']
     if plan.conventional is not None:

@@ -65,7 +65,7 @@ class JointPath:
             if problem is None:
                 fr = frames(robot, q)
                 J = jacobian(robot, q, fr)
-                sv = np.linalg.svd(J, compute_uv=False)[:, -1]
+                sv = smallest_singular_value(J)
                 worst = int(np.argmin(sv))
                 if sv[worst] < MIN_SINGULAR_VALUE:
                     problem = TppError('singular', f'branch {name} passes a kinematic singularity '
@@ -99,6 +99,21 @@ class JointPath:
         bias = jacobian_dot_qdot(self.robot, q, dq, fr, J)
         ddq = np.linalg.solve(J, (p_ss - bias)[..., None])[..., 0]
         return JointSamples(s=s, p=p, p_s=p_s, p_ss=p_ss, q=q, dq=dq, ddq=ddq, frames=fr)
+
+
+def smallest_singular_value(J: np.ndarray) -> np.ndarray:
+    """Smallest singular value of each 3x3 Jacobian, (N,).
+
+    sigma_min >= 2 |det J| / |J|_F^2 is cheap; the SVD is only taken where that bound is
+    below the acceptance threshold.
+    """
+    det = np.linalg.det(J)
+    frob2 = (J * J).sum(axis=(1, 2))
+    bound = 2.0 * np.abs(det) / np.maximum(frob2, 1e-300)
+    low = bound < 10.0 * MIN_SINGULAR_VALUE
+    if low.any():
+        bound[low] = np.linalg.svd(J[low], compute_uv=False)[:, -1]
+    return bound
 
 
 def _wrap(q):

@@ -118,18 +118,28 @@ class LinePath(Path):
 
 
 class BezierPath(Path):
-    """Cubic Bezier curve of Eq. 17 from four control points r0..r3, by arc length (Eq. 18)."""
+    """Cubic Bezier curve of Eq. 17 from four control points r0..r3, by arc length (Eq. 18).
 
-    def __init__(self, control_points, table_intervals: int = 32):
+    The arc length s(u) = int |p_u| du is tabulated by Gauss-Legendre quadrature; u(s) is a
+    cubic Hermite interpolation of that table (du/ds = 1/|p_u| at its nodes) refined by one
+    Newton step on the exact integral, which leaves an error far below 1e-12 m.
+    """
+
+    def __init__(self, control_points, table_intervals: int = 128):
         self.control_points = _check_points(control_points, 4)
         coeff = BEZIER_BASIS @ self.control_points            # p(u) = sum_k coeff[k] u^k
         self._c = coeff
-        self._d1 = np.array([coeff[1], 2.0 * coeff[2], 3.0 * coeff[3]])   # p_u
+        d = np.array([coeff[1], 2.0 * coeff[2], 3.0 * coeff[3]])          # p_u = d0 + d1 u + d2 u^2
+        self._d1 = d
         self._d2 = np.array([2.0 * coeff[2], 6.0 * coeff[3]])               # p_uu
+        # |p_u|^2 is a quartic in u: its coefficients, lowest degree first.
+        self._speed2 = np.array([d[0] @ d[0], 2.0 * d[0] @ d[1], d[1] @ d[1] + 2.0 * d[0] @ d[2],
+                                 2.0 * d[1] @ d[2], d[2] @ d[2]])
         # Arc-length table s(u_j) on a uniform u grid, Gauss-Legendre on each interval.
         self._u_table = np.linspace(0.0, 1.0, table_intervals + 1)
         seg = self._integrate_speed(self._u_table[:-1], self._u_table[1:])
         self._s_table = np.concatenate(([0.0], np.cumsum(seg)))
+        self._v_table = self._speed(self._u_table)
         self.length = float(self._s_table[-1])
         if self.length < _MIN_LENGTH:
             raise TppError('degenerate_path', 'all control points coincide: the path has zero '
@@ -145,29 +155,42 @@ class BezierPath(Path):
         d = self._d1
         return d[0] + u[..., None] * (d[1] + u[..., None] * d[2])
 
+    def _speed(self, u):
+        """|p_u(u)|, from the quartic |p_u|^2."""
+        c = self._speed2
+        sq = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * c[4])))
+        return np.sqrt(np.maximum(sq, 0.0))
+
     def _integrate_speed(self, u0, u1):
         """Return int_{u0}^{u1} |p_u| du by 8-point Gauss-Legendre, elementwise."""
         half = 0.5 * (u1 - u0)
         mid = 0.5 * (u1 + u0)
         nodes = mid[..., None] + half[..., None] * _GL_NODES
-        speed = np.linalg.norm(self._speed_vec(nodes), axis=-1)
-        return half * (speed @ _GL_WEIGHTS)
+        return half * (self._speed(nodes) @ _GL_WEIGHTS)
 
     def parameter(self, s):
-        """Return u(s), the inverse of the arc length, by Newton's method on the table."""
+        """Return u(s), the inverse of the arc length."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         j = np.clip(np.searchsorted(self._s_table, s, side='right') - 1, 0,
                     len(self._u_table) - 2)
-        u0, s0 = self._u_table[j], self._s_table[j]
-        du = self._u_table[j + 1] - u0
-        ds = self._s_table[j + 1] - s0
-        u = u0 + du * np.divide(s - s0, ds, out=np.zeros_like(s), where=ds > 0)
-        for _ in range(4):
+        u0, s0, v0 = self._u_table[j], self._s_table[j], self._v_table[j]
+        u1, s1, v1 = self._u_table[j + 1], self._s_table[j + 1], self._v_table[j + 1]
+        h = s1 - s0
+        t = np.divide(s - s0, h, out=np.zeros_like(s), where=h > 0)
+        # Cubic Hermite in s with slopes du/ds = 1/|p_u| (bounded where |p_u| -> 0).
+        m0 = np.where(v0 > 0.0, h / np.where(v0 > 0.0, v0, 1.0), u1 - u0)
+        m1 = np.where(v1 > 0.0, h / np.where(v1 > 0.0, v1, 1.0), u1 - u0)
+        m0 = np.minimum(m0, 3.0 * (u1 - u0))
+        m1 = np.minimum(m1, 3.0 * (u1 - u0))
+        t2, t3 = t * t, t * t * t
+        u = ((2 * t3 - 3 * t2 + 1) * u0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * u1
+             + (t3 - t2) * m1)
+        for _ in range(2):
+            u = np.clip(u, u0, u1)
             err = s0 + self._integrate_speed(u0, u) - s
-            speed = np.linalg.norm(self._speed_vec(u), axis=-1)
-            step = np.divide(err, speed, out=np.zeros_like(err), where=speed > 1e-300)
-            u = np.clip(u - step, u0, u0 + du)
-        return u
+            speed = self._speed(u)
+            u = u - np.divide(err, speed, out=np.zeros_like(err), where=speed > 1e-300)
+        return np.clip(u, u0, u1)
 
     def evaluate(self, s, piece=None):
         """Return p, p_s, p_ss by the chain rule through u(s) (Eq. 18)."""

@@ -109,7 +109,6 @@ class Plan:
             'conventional_cycle_time': self.conventional_cycle_time,
             'grid_points': int(len(self.rows.s) - 1),
             'ik_branch': self.joint_path.branch,
-            'method': self.profile.method,
             'switching_points': [{'s': p.s, 'kind': p.kind}
                                  for p in self.profile.switching_points],
             'max_torque_ratio': self.max_torque_ratio,

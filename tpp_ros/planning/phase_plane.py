@@ -13,32 +13,39 @@ enforced at every node with the acceleration on each side of it; s_ddot may jump
 bang-bang control does. Eliminating u_k^L, u_k^R, each interval is a convex polygon in the two
 node values
 
-    P x_k + Q x_k+1 <= R      (4 R_rows^2 + 2 half-planes)
+    P x_k + Q x_k+1 <= R      (4 r^2 + 2 half-planes for r rows)
 
 and the planner works on these polygons only. Forward integration with maximum acceleration is
 "largest x_k+1 in the polygon given x_k" (the implicit trapezoidal step of dx/ds = 2 A(s, x)),
 backward integration with maximum deceleration is "largest x_k given x_k+1"; both are a minimum
 of affine functions, evaluated in closed form.
 
-Algorithm (Section 6, with the failure cases of plain integration handled)
--------------------------------------------------------------------------
-1. ``max_velocity_curve``: x_max(s) of Eq. 23 at the nodes, and the grid-consistent curve
-   X_k (the largest x_k that the two intervals meeting at node k admit).
-2. ``switching_points``: nodes on X where a trajectory can leave the curve both backward and
-   forward (the discrete form of the tangency condition Eq. 24-25; it also catches
-   discontinuities of the curve and zero-inertia points m_i(s) = 0, where Eq. 23 divides by 0).
-3. Forward integration from the start until the curve is hit; from each switching point
-   beyond, backward integration until it meets the forward curve (an acceleration-to-
-   deceleration switch) and forward integration until the curve is hit again; finally
-   backward integration from the end. The profile is the minimum of these curves, every one
-   an upper bound of any admissible profile.
-4. The result is checked interval by interval; should a case the switching-point search
-   missed leave an interval infeasible, a reachability sweep over the whole grid (backward
-   with clipping to X, then forward) gives the answer instead.
+Algorithm (Section 6)
+---------------------
+1. ``max_velocity_curve``: x_max(s) of Eq. 23 at the nodes (the largest x for which the rows'
+   acceleration ranges overlap), and the grid-consistent curve X_k <= x_max(s_k) (the largest
+   x_k that both intervals meeting at node k admit).
+2. Backward integration with maximum deceleration from the end state. Where it would rise
+   above X it follows X instead, and it leaves X again exactly where a trajectory can leave
+   the curve going backward: at the switching points of Section 6 (tangency, Eq. 24-25;
+   discontinuities of the curve; zero-inertia points m_i(s) = 0, where Eq. 23 divides by zero
+   and integrating towards the curve fails). Plain numerical integration would have to find
+   those points first; this sweep meets them on its way, so none is missed.
+   The result is the largest x from which the end can still be reached at every s.
+3. Forward integration with maximum acceleration from the start state, capped by that curve:
+   where it meets the curve the profile switches from acceleration to deceleration.
+4. Every interval of the result is checked against its polygon (``interval_violation``).
+   The switching points are then read off the profile: where maximum deceleration gives way
+   to maximum acceleration on the curve (named by what makes the curve admit it), and where
+   acceleration gives way to deceleration (``accel_to_decel``).
 
-The sequential integrations run stretch-wise: while the same half-plane is binding, the
-recursion x_k+1 = a_k x_k + b_k is linear and solved for a whole stretch with cumulative
-products (the discrete form of the paper's integrating factor, Eq. 22).
+On a grid whose half-planes keep their signs (always, away from zero-inertia points, once
+ds is small) the result is the componentwise largest admissible profile, hence the one of
+least time: the discrete form of the paper's optimality argument.
+
+The integrations run stretch-wise: while the same half-plane is binding, the recursion
+x_k+1 = a_k x_k + b_k is linear and is solved for a whole stretch with cumulative products
+(the discrete form of the paper's integrating factor, Eq. 22).
 """
 
 from __future__ import annotations
@@ -54,6 +61,7 @@ from tpp_ros.planning.time_law import end_accelerations, TimeLaw
 _WINDOW = 256        # nodes per vectorised stretch
 _REL_TOL = 1e-9      # relative slack when comparing x against the curves
 _VIOLATION_TOL = 1e-9   # m^2/s^2: largest accepted excess of a half-plane
+_RIDE_FRACTION = 5e-3  # a stretch on the curve longer than this share of the path is an arc
 _X_HUGE = 1e9        # stands for "no bound" on x = s_dot^2 (m^2/s^2)
 
 
@@ -79,8 +87,9 @@ class PhasePlaneProfile:
     time_law: TimeLaw             # s(t) with the end accelerations of every interval
     mvc: np.ndarray               # (K+1,) x_max(s) of Eq. 23 at the nodes
     mvc_grid: np.ndarray          # (K+1,) grid-consistent curve X_k
+    controllable: np.ndarray      # (K+1,) backward-integrated curve (the largest x from which
+                                  # the end can still be reached)
     switching_points: tuple
-    method: str                   # 'switching_points' or 'reachability'
     stats: dict = field(default_factory=dict)
 
     @property
@@ -100,23 +109,25 @@ class PhasePlaneProfile:
 
 @dataclass(frozen=True)
 class IntervalPolygons:
-    """Half-planes P x_k + Q x_k+1 <= R of every interval, and the affine step bounds.
+    """Each interval's polygon as affine bounds of one node value in terms of the other.
 
-    Half-planes are scaled so that |P| + |Q| = 1: a residual is in units of x = s_dot^2.
+    Together with x_k <= x_max(s_k) at every node (``mvc``) these are all the half-planes:
+    node k's acceleration bound paired with node k+1's (trapezoid with maximum acceleration)
+    bounds x_k+1 from above and x_k from below; the deceleration pairs bound x_k from above
+    and x_k+1 from below. Arrays have shape (K, r^2); b = inf (or -inf) where a pair bounds
+    nothing.
     """
 
-    P: np.ndarray          # (K, H)
-    Q: np.ndarray
-    R: np.ndarray
-    fwd_a: np.ndarray      # (K, H): x_k+1 <= fwd_a x_k + fwd_b (inf where Q <= 0)
+    fwd_a: np.ndarray      # x_k+1 <= fwd_a x_k + fwd_b      (maximum acceleration)
     fwd_b: np.ndarray
-    fwd_lo_a: np.ndarray   # x_k+1 >= fwd_lo_a x_k + fwd_lo_b (-inf where Q >= 0)
+    fwd_lo_a: np.ndarray   # x_k+1 >= fwd_lo_a x_k + fwd_lo_b (maximum deceleration)
     fwd_lo_b: np.ndarray
-    bwd_a: np.ndarray      # x_k <= bwd_a x_k+1 + bwd_b (inf where P <= 0)
+    bwd_a: np.ndarray      # x_k <= bwd_a x_k+1 + bwd_b      (maximum deceleration)
     bwd_b: np.ndarray
-    bwd_lo_a: np.ndarray
+    bwd_lo_a: np.ndarray   # x_k >= bwd_lo_a x_k+1 + bwd_lo_b (maximum acceleration)
     bwd_lo_b: np.ndarray
     ds: np.ndarray         # (K,)
+    mvc: np.ndarray        # (K+1,) x_max(s_k) of Eq. 23
 
 
 def _node_halfplanes(rows: ConstraintRows):
@@ -132,61 +143,52 @@ def _node_halfplanes(rows: ConstraintRows):
     return upper, lower
 
 
-def interval_polygons(rows: ConstraintRows) -> IntervalPolygons:
+def interval_polygons(rows: ConstraintRows, mvc: np.ndarray | None = None) -> IntervalPolygons:
     """Build each interval's polygon by eliminating the accelerations at its two ends.
 
     With w = ds u^L and u^R = (x_k+1 - x_k - w)/ds, node k's half-planes read
-    ``A w + ds B x_k <= ds C`` and node k+1's ``-A w - A x_k + (A + ds B) x_k+1 <= ds C``;
-    Fourier-Motzkin elimination of w pairs every half-plane bounding w from above with every
-    one bounding it from below (division-free, so zero-inertia points need no special case).
+    ``A w + ds B x_k <= ds C`` and node k+1's ``-A w - A x_k + (A + ds B) x_k+1 <= ds C``.
+    Fourier-Motzkin elimination of w pairs each half-plane bounding w from above with each
+    one bounding it from below; the pairs of an acceleration bound at node k (|c_i| u <= C_i -
+    B_i x) with one at node k+1 (row j) give
+
+        |c_i| (|c_j'| + ds B_j') x_k+1 <= |c_j'| (|c_i| - ds B_i) x_k + ds (|c_j'| C_i + |c_i| C_j')
+
+    which is the implicit trapezoidal step x_k+1 = x_k + ds (A_k(x_k) + A_k+1(x_k+1)) with
+    both divisions by c multiplied out: zero-inertia points need no special case.
     """
     ds = np.diff(rows.s)
-    K = len(ds)
+    mvc = max_velocity_curve(rows) if mvc is None else mvc
     (Au, Bu, Cu), (Al, Bl, Cl) = _node_halfplanes(rows)
-    d = ds[:, None]
-    zero = np.zeros((K, Au.shape[1]))
-    # Half-planes in (w, x_k, x_k+1): coefficients (aw, p, q, r).
-    w_up = (np.concatenate((Au[:-1], -Al[1:]), axis=1),                 # aw >= 0
-            np.concatenate((d * Bu[:-1], -Al[1:]), axis=1),
-            np.concatenate((zero, Al[1:] + d * Bl[1:]), axis=1),
-            np.concatenate((d * Cu[:-1], d * Cl[1:]), axis=1))
-    w_lo = (np.concatenate((Al[:-1], -Au[1:]), axis=1),                 # aw <= 0
-            np.concatenate((d * Bl[:-1], -Au[1:]), axis=1),
-            np.concatenate((zero, Au[1:] + d * Bu[1:]), axis=1),
-            np.concatenate((d * Cl[:-1], d * Cu[1:]), axis=1))
-    wu = w_up[0][:, :, None]
-    wl = -w_lo[0][:, None, :]
-    P = (wl * w_up[1][:, :, None] + wu * w_lo[1][:, None, :]).reshape(K, -1)
-    Q = (wl * w_up[2][:, :, None] + wu * w_lo[2][:, None, :]).reshape(K, -1)
-    R = (wl * w_up[3][:, :, None] + wu * w_lo[3][:, None, :]).reshape(K, -1)
-    norm = np.abs(P) + np.abs(Q)
-    trivial = norm <= 1e-14 * (np.abs(R) + 1e-300)
-    if (trivial & (R < 0.0)).any():
-        k = int(np.argmax((trivial & (R < 0.0)).any(axis=1)))
-        raise TppError('torque_infeasible', 'the limits admit no motion here', s=rows.s[k])
-    safe = np.where(trivial, 1.0, norm)
-    P = np.where(trivial, 0.0, P / safe)
-    Q = np.where(trivial, 0.0, Q / safe)
-    R = np.where(trivial, np.inf, R / safe)
-    # x_k >= 0 and x_k+1 >= 0.
-    P = np.concatenate((P, -np.ones((K, 1)), np.zeros((K, 1))), axis=1)
-    Q = np.concatenate((Q, np.zeros((K, 1)), -np.ones((K, 1))), axis=1)
-    R = np.concatenate((R, np.zeros((K, 2))), axis=1)
-    fa, fb, fla, flb = _affine_bounds(P, Q, R)
-    ba, bb, bla, blb = _affine_bounds(Q, P, R)
-    return IntervalPolygons(P=P, Q=Q, R=R, fwd_a=fa, fwd_b=fb, fwd_lo_a=fla, fwd_lo_b=flb,
-                            bwd_a=ba, bwd_b=bb, bwd_lo_a=bla, bwd_lo_b=blb, ds=ds)
+    d = ds[:, None, None]
+    ci, cj = Au[:-1, :, None], Au[1:, None, :]          # |c| at node k (i) and k+1 (j)
+    # Acceleration pairs (i at k, j at k+1): P x_k + Q x_k+1 <= R.
+    P = cj * (d * Bu[:-1, :, None] - ci)
+    Q = ci * (cj + d * Bu[1:, None, :])
+    R = d * (cj * Cu[:-1, :, None] + ci * Cu[1:, None, :])
+    fwd_a, fwd_b = _bound(-P, R, Q, +1)
+    bwd_lo_a, bwd_lo_b = _bound(-Q, R, P, -1)
+    # Deceleration pairs (i at k+1, j at k): -|c_i'| u^R ... written the same way.
+    ci, cj = Au[1:, :, None], Au[:-1, None, :]
+    P = ci * (cj + d * Bl[:-1, None, :])
+    Q = cj * (d * Bl[1:, :, None] - ci)
+    R = d * (cj * Cl[1:, :, None] + ci * Cl[:-1, None, :])
+    bwd_a, bwd_b = _bound(-Q, R, P, +1)
+    fwd_lo_a, fwd_lo_b = _bound(-P, R, Q, -1)
+    K = len(ds)
+    return IntervalPolygons(fwd_a=fwd_a.reshape(K, -1), fwd_b=fwd_b.reshape(K, -1),
+                            fwd_lo_a=fwd_lo_a.reshape(K, -1), fwd_lo_b=fwd_lo_b.reshape(K, -1),
+                            bwd_a=bwd_a.reshape(K, -1), bwd_b=bwd_b.reshape(K, -1),
+                            bwd_lo_a=bwd_lo_a.reshape(K, -1), bwd_lo_b=bwd_lo_b.reshape(K, -1),
+                            ds=ds, mvc=mvc)
 
 
-def _affine_bounds(P, Q, R, tiny=1e-12):
-    """Bounds of the variable with coefficient Q in terms of the other: upper and lower."""
-    up = Q > tiny
-    lo = Q < -tiny
-    with np.errstate(divide='ignore', invalid='ignore'):
-        a = -P / Q
-        b = R / Q
-    return (np.where(up, a, 0.0), np.where(up, b, np.inf),
-            np.where(lo, a, 0.0), np.where(lo, b, -np.inf))
+def _bound(num_a, num_b, den, sign, tiny=1e-300):
+    """value <= (num_a other + num_b)/den where den > 0 (sign +1), >= where den < 0 (-1)."""
+    ok = den > tiny if sign > 0 else den < -tiny
+    safe = np.where(ok, den, 1.0)
+    return (np.where(ok, num_a / safe, 0.0),
+            np.where(ok, num_b / safe, np.inf if sign > 0 else -np.inf))
 
 
 def _project(Pu, Qu, Ru, Pl, Ql, Rl):
@@ -217,14 +219,13 @@ def max_velocity_curve(rows: ConstraintRows) -> np.ndarray:
 
 
 def _step(a, b, x):
-    """Evaluate min_h(a x + b) row-wise for node values x (K,)."""
-    with np.errstate(invalid='ignore'):
-        return np.nan_to_num(a * x[:, None] + b, nan=np.inf).min(axis=1)
+    """Evaluate min_h(a x + b) row-wise for finite node values x (K,)."""
+    return (a * x[:, None] + b).min(axis=1)
 
 
 def _step_lo(a, b, x):
-    with np.errstate(invalid='ignore'):
-        return np.nan_to_num(a * x[:, None] + b, nan=-np.inf).max(axis=1)
+    """Evaluate max_h(a x + b) row-wise (the lower bounds)."""
+    return (a * x[:, None] + b).max(axis=1)
 
 
 def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:
@@ -349,24 +350,16 @@ def _apply(env, k, xs):
     np.minimum(seg, xs, out=seg)
 
 
-def switching_points(poly: IntervalPolygons, X: np.ndarray) -> np.ndarray:
-    """Candidate switching nodes on the curve X: both a backward and a forward step from
-    (s_k, X_k) stay under the curve (the grid form of Eq. 24-25's tangency)."""
-    K = len(poly.ds)
-    k = np.arange(1, K)
-    xk = X[k]
-    fwd = (poly.fwd_a[k] * xk[:, None] + poly.fwd_b[k]).min(axis=1)
-    bwd = (poly.bwd_a[k - 1] * xk[:, None] + poly.bwd_b[k - 1]).min(axis=1)
-    tol = _REL_TOL * X[k] + 1e-12
-    ok = (fwd <= X[k + 1] * (1.0 + _REL_TOL) + tol) & (bwd <= X[k - 1] * (1.0 + _REL_TOL) + tol)
-    return k[ok & np.isfinite(xk)]
-
-
 def interval_violation(poly: IntervalPolygons, x: np.ndarray) -> np.ndarray:
-    """Largest excess of each interval's half-planes at (x_k, x_k+1), in units of x."""
-    with np.errstate(invalid='ignore'):
-        lhs = poly.P * x[:-1, None] + poly.Q * x[1:, None] - poly.R
-    return np.nan_to_num(lhs, nan=-np.inf).max(axis=1)
+    """Largest excess of each interval's constraints at (x_k, x_k+1), relative to x."""
+    x0, x1 = x[:-1], x[1:]
+    excess = np.maximum.reduce([
+        x1 - _step(poly.fwd_a, poly.fwd_b, x0),
+        _step_lo(poly.fwd_lo_a, poly.fwd_lo_b, x0) - x1,
+        x0 - _step(poly.bwd_a, poly.bwd_b, x1),
+        _step_lo(poly.bwd_lo_a, poly.bwd_lo_b, x1) - x0,
+        x0 - poly.mvc[:-1], x1 - poly.mvc[1:], -x0, -x1])
+    return excess / (1.0 + np.maximum(x0, x1))
 
 
 def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: float = 0.0,
@@ -377,8 +370,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     if K < 1 or (np.diff(s) < 0.0).any() or s[-1] <= s[0]:
         raise TppError('invalid_input', 'the grid needs at least 2 nodes, in increasing order')
     _check_holding(rows)
-    poly = interval_polygons(rows)
     mvc = max_velocity_curve(rows)
+    poly = interval_polygons(rows, mvc)
     X = grid_velocity_curve(poly, mvc)
     for value, k, name in ((x_start, 0, 'start'), (x_end, K, 'end')):
         if value > X[k] * (1.0 + _REL_TOL) + 1e-12:
@@ -387,33 +380,18 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     X[0] = min(X[0], x_start)
     X[-1] = min(X[-1], x_end)
     sweeper = _Sweeper(poly, X)
-    env = X.copy()
-
-    k, xs, _ = sweeper.forward(0, X[0])
-    _apply(env, k, xs)
-    candidates = switching_points(poly, X)
-    for kc in candidates:
-        if env[kc] < X[kc] * (1.0 - 1e-12):
-            continue          # already under an earlier curve: its curves lie above that one
-        k, xs, _ = sweeper.backward(int(kc), X[kc], stop=env)
-        _apply(env, k, xs)
-        k, xs, _ = sweeper.forward(int(kc), X[kc])
-        _apply(env, k, xs)
-    k, xs, _ = sweeper.backward(K, X[-1], stop=env)
-    _apply(env, k, xs)
-
-    method = 'switching_points'
+    # Backward integration with maximum deceleration from the end; where it would cross the
+    # maximum-velocity curve it follows the curve and leaves it again at the next switching
+    # point (tangent, discontinuity or zero-inertia point) it reaches going backward.
+    _, controllable, _ = sweeper.backward(K, X[-1], clip=True)
+    # Forward integration with maximum acceleration, never above that curve: where it meets
+    # it, the profile switches from acceleration to deceleration.
+    _, env, _ = sweeper.forward(0, X[0], cap=controllable, clip=True)
     violation = interval_violation(poly, env)
     if violation.max() > _VIOLATION_TOL:
-        # Reachability over the whole grid: controllable curve backward, then forward.
-        _, kc, _ = sweeper.backward(K, X[-1], clip=True)
-        _, env, _ = sweeper.forward(0, X[0], cap=kc, clip=True)
-        method = 'reachability'
-        violation = interval_violation(poly, env)
-        if violation.max() > _VIOLATION_TOL:
-            k = int(np.argmax(violation))
-            raise TppError('torque_infeasible', 'no admissible velocity profile found (the '
-                           'limits are too tight here)', s=s[k])
+        k = int(np.argmax(violation))
+        raise TppError('torque_infeasible', 'no admissible velocity profile found (the '
+                       'limits are too tight here)', s=s[k])
     root = np.sqrt(env)
     stuck = root[:-1] + root[1:] <= 0.0
     if stuck.any():
@@ -423,10 +401,10 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     u_left, u_right = end_accelerations(rows, env)
     law = TimeLaw.from_profile(s, env, u_left, u_right)
     points = _classify(poly, rows, env, X, corner_nodes, junction_nodes)
-    stats = {'candidates': int(len(candidates)), 'integrations': sweeper.calls,
-             'integrated_nodes': sweeper.steps, 'max_violation': float(max(violation.max(), 0.0))}
+    stats = {'integrations': sweeper.calls, 'integrated_nodes': sweeper.steps,
+             'max_violation': float(max(violation.max(), 0.0))}
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
-                             switching_points=points, method=method, stats=stats)
+                             controllable=controllable, switching_points=points, stats=stats)
 
 
 def _check_holding(rows: ConstraintRows):
@@ -487,7 +465,8 @@ def _classify(poly, rows, x, X, corner_nodes, junction_nodes):
     for i0, i1 in zip(bangs[:-1], bangs[1:]):
         first, last = runs[i0], runs[i1]
         lo_node, hi_node = first[2] + 1, last[1]       # nodes between the two bang arcs
-        ride = [r for r in runs[i0 + 1:i1] if r[0] == 'B' and r[2] - r[1] >= 3]
+        ride = [r for r in runs[i0 + 1:i1] if r[0] == 'B'
+                and rows.s[r[2] + 1] - rows.s[r[1]] > _RIDE_FRACTION * rows.s[-1]]
         if ride:
             for r in ride:
                 for k in (r[1], r[2] + 1):

@@ -22,37 +22,56 @@ from tpp_ros.robot.model import RobotModel
 
 @dataclass(frozen=True)
 class LinkGeometry:
-    """Configuration-dependent quantities of each link, base coordinates, shape (N, n, ...)."""
+    """Configuration-dependent quantities of each link, base coordinates.
+
+    The inertia tensor of link i about its centre of mass is sum_a lam[i, a] e_a e_a^T with
+    ``axes[:, i, a]`` the principal axes e_a rotated into the base frame: applying it to a
+    vector takes three dot products and no 3x3 matrix products.
+    """
 
     z: np.ndarray         # (N, n+1, 3) frame z axes
     o: np.ndarray         # (N, n+1, 3) frame origins
     com: np.ndarray       # (N, n, 3) centres of mass
-    inertia: np.ndarray   # (N, n, 3, 3) inertia tensors about the centres of mass
+    axes: np.ndarray      # (N, n, 3, 3) principal axes of inertia, axes[:, i, a] = e_a
+    moments: np.ndarray   # (n, 3) principal moments of inertia
+
+    def apply_inertia(self, i: int, v: np.ndarray) -> np.ndarray:
+        """I_i v for vectors v of shape (k, N, 3)."""
+        e = self.axes[:, i]
+        out = 0.0
+        for a in range(3):
+            ea = e[:, a]
+            out = out + (self.moments[i, a] * (v * ea).sum(axis=-1))[..., None] * ea
+        return out
+
+
+def _principal(robot: RobotModel):
+    """Principal moments and axes (link frame) of every link's inertia tensor."""
+    lam, vec = np.linalg.eigh(robot.inertia)
+    return lam, vec
 
 
 def link_geometry(robot: RobotModel, fr: Frames) -> LinkGeometry:
-    """Rotate each link's centre of mass and inertia into the base frame."""
+    """Rotate each link's centre of mass and principal axes of inertia into the base frame."""
     R = fr.T[:, 1:, :3, :3]
     com = (R @ robot.com[None, :, :, None])[..., 0] + fr.o[:, 1:]
-    inertia = R @ robot.inertia[None] @ np.swapaxes(R, -1, -2)
-    return LinkGeometry(z=fr.z, o=fr.o, com=com, inertia=inertia)
+    lam, vec = _principal(robot)
+    axes = np.swapaxes(R @ vec[None], -1, -2)       # rows are the rotated eigenvectors
+    return LinkGeometry(z=fr.z, o=fr.o, com=com, axes=axes, moments=lam)
 
 
-def _matvec(A, v):
-    """(N, 3, 3) x (k, N, 3) -> (k, N, 3), written out (einsum is slow for 3x3)."""
-    return (A * v[..., None, :]).sum(axis=-1)
-
-
-def newton_euler(robot: RobotModel, geom: LinkGeometry, qd: np.ndarray, qdd: np.ndarray,
+def newton_euler(robot: RobotModel, geom: LinkGeometry, qd, qdd: np.ndarray,
                  base_acc: np.ndarray) -> np.ndarray:
     """Recursive Newton-Euler for k motion sets sharing the configurations of ``geom``.
 
-    ``qd``, ``qdd`` have shape (k, N, n); ``base_acc`` (k, N, 3) or broadcastable is the
-    fictitious base acceleration (minus gravity). Returns torques (k, N, n).
+    ``qd`` (or None for motion sets at rest, which skips every velocity term) and ``qdd`` have
+    shape (k, N, n); ``base_acc`` (k, N, 3) or broadcastable is the fictitious base
+    acceleration (minus gravity). Returns torques (k, N, n).
     """
     n = robot.dof
     z, o, com = geom.z, geom.o, geom.com
-    shape = qd.shape[:-1] + (3,)
+    shape = qdd.shape[:-1] + (3,)
+    moving = qd is not None
     omega = np.zeros(shape)
     alpha = np.zeros(shape)
     acc_o = np.broadcast_to(base_acc, shape)
@@ -60,29 +79,36 @@ def newton_euler(robot: RobotModel, geom: LinkGeometry, qd: np.ndarray, qdd: np.
     for i in range(n):
         zi = z[:, i]
         r = o[:, i + 1] - o[:, i]
-        qd_z = qd[..., i:i + 1] * zi
-        if robot.revolute[i]:
-            alpha = alpha + qdd[..., i:i + 1] * zi + cross(omega, qd_z)
-            omega = omega + qd_z
-            acc_o = acc_o + cross(alpha, r) + cross(omega, cross(omega, r))
-        else:
-            acc_o = (acc_o + cross(alpha, r) + cross(omega, cross(omega, r))
-                     + 2.0 * cross(omega, qd_z) + qdd[..., i:i + 1] * zi)
         rc = com[:, i] - o[:, i + 1]
-        acc_com.append(acc_o + cross(alpha, rc) + cross(omega, cross(omega, rc)))
+        if robot.revolute[i]:
+            alpha = alpha + qdd[..., i:i + 1] * zi
+            if moving:
+                qd_z = qd[..., i:i + 1] * zi
+                alpha = alpha + cross(omega, qd_z)
+                omega = omega + qd_z
+            acc_o = acc_o + cross(alpha, r)
+        else:
+            acc_o = acc_o + cross(alpha, r) + qdd[..., i:i + 1] * zi
+            if moving:
+                acc_o = acc_o + 2.0 * cross(omega, qd[..., i:i + 1] * zi)
+        a_c = acc_o + cross(alpha, rc)
+        if moving:
+            acc_o = acc_o + cross(omega, cross(omega, r))
+            a_c = acc_o + cross(alpha, rc) + cross(omega, cross(omega, rc))
+        acc_com.append(a_c)
         omegas.append(omega)
         alphas.append(alpha)
 
-    tau = np.empty(qd.shape)
+    tau = np.empty(qdd.shape)
     force = np.zeros(shape)
     moment = np.zeros(shape)
     for i in reversed(range(n)):
         f_link = robot.mass[i] * acc_com[i]
-        Ib = geom.inertia[:, i]
-        w = omegas[i]
         moment = (moment + cross(o[:, i + 1] - o[:, i], force)
-                  + cross(com[:, i] - o[:, i], f_link)
-                  + _matvec(Ib, alphas[i]) + cross(w, _matvec(Ib, w)))
+                  + cross(com[:, i] - o[:, i], f_link) + geom.apply_inertia(i, alphas[i]))
+        if moving:
+            w = omegas[i]
+            moment = moment + cross(w, geom.apply_inertia(i, w))
         force = force + f_link
         axis_load = moment if robot.revolute[i] else force
         tau[..., i] = (axis_load * z[:, i]).sum(axis=-1)
@@ -113,7 +139,7 @@ def mass_matrix(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     N, n = q.shape
     geom = link_geometry(robot, frames(robot, q))
     unit = np.broadcast_to(np.eye(n)[:, None, :], (n, N, n))
-    cols = newton_euler(robot, geom, np.zeros((n, N, n)), unit, np.zeros(3))
+    cols = newton_euler(robot, geom, None, unit, np.zeros(3))
     return np.transpose(cols, (1, 2, 0))
 
 

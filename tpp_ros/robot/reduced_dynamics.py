@@ -8,9 +8,9 @@ q_ddot = q' s_ddot + q'' s_dot^2 (Eq. 20), so Eq. 19 becomes, per joint,
     b(s) = M(q) q'' + q'^T C(q) q'
     g(s) = G(q)
 
-Inverse dynamics is linear in q_ddot and in gravity, so the three are one Newton-Euler call
-with three motion sets on the same configurations: (0, q', no gravity), (q', q'', no gravity)
-and (0, 0, gravity).
+Inverse dynamics is linear in q_ddot and in gravity, so m and g are one Newton-Euler pass with
+two motion sets at rest, (q_ddot = q', no gravity) and (0, gravity), and b one pass with
+(q_dot = q', q_ddot = q''), all on the same configurations.
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ def reduced_dynamics(robot: RobotModel, q: np.ndarray, dq: np.ndarray, ddq: np.n
     """Return m, b, g of Eq. 21, each of shape (N, n)."""
     fr = frames(robot, q) if fr is None else fr
     geom = link_geometry(robot, fr)
-    zero = np.zeros_like(q)
-    base_acc = np.zeros((3, 1, 3))
-    base_acc[2, 0] = -robot.gravity
-    tau = newton_euler(robot, geom, np.stack((zero, dq, zero)), np.stack((dq, ddq, zero)),
-                       base_acc)
-    return tau[0], tau[1], tau[2]
+    # At rest: m (q_ddot = q', no gravity) and g (gravity only); then b with velocity q'.
+    base_acc = np.zeros((2, 1, 3))
+    base_acc[1, 0] = -robot.gravity
+    m, g = newton_euler(robot, geom, None, np.stack((dq, np.zeros_like(q))), base_acc)
+    b = newton_euler(robot, geom, dq[None], ddq[None], np.zeros(3))[0]
+    return m, b, g
