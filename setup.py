@@ -1,10 +1,19 @@
 """ament_python package setup for tpp_ros."""
 
 from glob import glob
+import sys
 
 from setuptools import find_packages, setup
 
 package_name = 'tpp_ros'
+
+# `ros2 run` finds executables in <prefix>/lib/tpp_ros. colcon's `setup.py install` honours
+# setup.cfg's install_scripts and puts the console scripts there; pip builds a wheel and puts
+# them in <prefix>/bin, so the wheel also carries small wrappers (scripts/) into lib/tpp_ros.
+# They are left out of other builds, where they would overwrite the real console scripts.
+wrappers = []
+if 'bdist_wheel' in sys.argv:
+    wrappers = [('lib/' + package_name, ['scripts/planner', 'scripts/example_client'])]
 
 setup(
     name=package_name,
@@ -13,8 +22,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
-    ],
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
+    ] + wrappers,
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='tpp_ros developers',
@@ -26,6 +35,8 @@ setup(
     entry_points={
         'console_scripts': [
             'tpp-plan = tpp_ros.cli:main',
+            'planner = tpp_ros.node:main',
+            'example_client = tpp_ros.example_client:main',
         ],
     },
 )

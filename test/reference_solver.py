@@ -91,7 +91,8 @@ def _as_rows(a, n_nodes, name):
     return a
 
 
-def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='auto'):
+def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='auto',
+               prune=True):
     """Solve the collocation-discretised TOPP problem as one sparse LP.
 
     Parameters
@@ -113,7 +114,12 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='a
         O(K^2) but predictable.  HiGHS' interior point method (IPX, iterative
         linear algebra) is much faster when the rows reduce to plain bounds on
         ``u`` (all ``b == 0``) and there is no finite ``x_cap``, but degrades
-        badly otherwise.  ``'auto'`` picks IPM in exactly that case.
+        badly otherwise.  Measured, IPM wins when there is no finite
+        ``x_cap`` and dual simplex wins otherwise; ``'auto'`` chooses so.
+    prune : bool
+        Drop row sides that are redundant within their own node (see
+        :func:`_redundant_rows`).  This leaves the feasible set, hence the
+        solution, unchanged and roughly halves the solve time for many rows.
 
     Returns
     -------
@@ -180,6 +186,10 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='a
     lower = (lo[None, :] - g).ravel()
     up_ok = np.isfinite(upper)
     lo_ok = np.isfinite(lower)
+    if prune:
+        drop_up, drop_lo = _redundant_rows(m, b, upper.reshape(n, R), lower.reshape(n, R), cap)
+        up_ok &= ~drop_up.ravel()
+        lo_ok &= ~drop_lo.ravel()
     A_ub = sparse.vstack([A[up_ok], -A[lo_ok]], format='csr')
     b_ub = np.concatenate([upper[up_ok], -lower[lo_ok]])
 
@@ -205,7 +215,7 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='a
     options = {'primal_feasibility_tolerance': 1e-10,
                'dual_feasibility_tolerance': 1e-10}
     if method == 'auto':
-        method = 'highs-ipm' if (not np.any(b) and not np.any(np.isfinite(cap))) else 'highs-ds'
+        method = 'highs-ds' if np.any(np.isfinite(cap)) else 'highs-ipm'
     if method not in ('highs', 'highs-ds', 'highs-ipm'):
         raise ValueError(f'unknown method {method!r}')
     if method == 'highs-ds':
@@ -221,6 +231,60 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='a
     x[0] = x_start
     x[K] = x_end
     return x, profile_time(s, x)
+
+
+def _redundant_rows(m, b, upper, lower, cap, tol=1e-10):
+    """Row sides that are redundant among the constraints of their own node.
+
+    At node ``k`` every row involves only the pair ``(u, x)`` (``u = u_k``, or
+    ``u_{K-1}`` at the last node), so together with ``0 <= x <= cap_k`` the
+    rows of that node cut out a convex polygon in the ``(u, x)`` plane.  A
+    half-plane ``a u + c x <= d`` is redundant -- removing it leaves the
+    polygon, and therefore the LP's feasible set, unchanged -- if its boundary
+    line meets the polygon of the other constraints in at most a point and that
+    polygon lies on its feasible side.  The side is certified with the origin
+    ``(u, x) = (0, 0)``; nodes where the origin is infeasible keep all rows.
+    Variable bounds on ``x`` are never dropped.  Returns boolean arrays
+    ``(drop_upper, drop_lower)`` of shape ``(K+1, R)``.
+    """
+    n, R = m.shape
+    # Half-planes a u + c x <= d: the R upper sides, the R lower sides,
+    # -x <= 0 and x <= cap.
+    a = np.concatenate([m, -m, np.zeros((n, 2))], axis=1)
+    c = np.concatenate([b, -b, -np.ones((n, 1)), np.ones((n, 1))], axis=1)
+    d = np.concatenate([upper, -lower, np.zeros((n, 1)), cap[:, None]], axis=1)
+    active = np.isfinite(d)
+    d = np.where(active, d, 0.0)
+    norm = np.hypot(a, c)
+    line = active & (norm > 0.0)
+    norm = np.where(norm > 0.0, norm, 1.0)
+    a, c, d = a / norm, c / norm, d / norm
+    origin_ok = np.all(~active | (d >= 0.0), axis=1)
+    drop = np.zeros((n, 2 * R), dtype=bool)
+    for i in range(2 * R):
+        # Points on line i: (u, x) = d_i (a_i, c_i) + t (-c_i, a_i).
+        ai, ci, di = a[:, i], c[:, i], d[:, i]
+        t_lo = np.full(n, -np.inf)
+        t_hi = np.full(n, np.inf)
+        empty = np.zeros(n, dtype=bool)
+        for j in range(a.shape[1]):
+            if j == i:
+                continue
+            p = np.where(active[:, j], c[:, j] * ai - a[:, j] * ci, 0.0)
+            q = np.where(active[:, j], d[:, j] - di * (a[:, j] * ai + c[:, j] * ci), 0.0)
+            par = np.abs(p) <= 1e-14
+            empty |= par & (q < -tol)
+            with np.errstate(divide='ignore', invalid='ignore'):
+                tj = np.where(par, 0.0, q / np.where(par, 1.0, p))
+            t_hi = np.where(~par & (p > 0.0), np.minimum(t_hi, tj), t_hi)
+            t_lo = np.where(~par & (p < 0.0), np.maximum(t_lo, tj), t_lo)
+        scale = (1.0 + np.where(np.isfinite(t_lo), np.abs(t_lo), 0.0)
+                 + np.where(np.isfinite(t_hi), np.abs(t_hi), 0.0))
+        seg = ~empty & (t_hi - t_lo > tol * scale)
+        zero_row = active[:, i] & ~line[:, i]        # 0 <= d: redundant iff d >= 0
+        drop[:, i] = np.where(zero_row, di >= 0.0,
+                              line[:, i] & ~seg & origin_ok)
+    return drop[:, :R], drop[:, R:]
 
 
 def _check_lattice(m, b, h):

@@ -13,8 +13,9 @@ import numpy as np
 
 from tpp_ros.errors import TppError
 from tpp_ros.path import Path
+from tpp_ros.robot.chain import chain_frames, ChainFrames, end_point_bias, inverse3, matvec3, \
+    point_jacobians
 from tpp_ros.robot.inverse_kinematics import numeric_ik, PUMA_BRANCHES, puma3r_branches
-from tpp_ros.robot.kinematics import frames, Frames, jacobian, jacobian_dot_qdot
 from tpp_ros.robot.model import RobotModel
 
 #: Smallest singular value of the Jacobian (m/rad) accepted on a path.
@@ -32,7 +33,7 @@ class JointSamples:
     q: np.ndarray
     dq: np.ndarray      # q' = dq/ds
     ddq: np.ndarray     # q'' = d^2q/ds^2
-    frames: Frames
+    chain: ChainFrames  # the frames of every configuration (component-first layout)
 
 
 class JointPath:
@@ -63,8 +64,8 @@ class JointPath:
         for name, q in candidates:
             q, problem = _fit_branch(robot, s, q)
             if problem is None:
-                fr = frames(robot, q)
-                J = jacobian(robot, q, fr)
+                fr = chain_frames(robot, q)
+                J = _end_jacobian(robot, fr)
                 sv = smallest_singular_value(J)
                 worst = int(np.argmin(sv))
                 if sv[worst] < MIN_SINGULAR_VALUE:
@@ -91,33 +92,45 @@ class JointPath:
             q = q + 2.0 * np.pi * np.round((q_near - q) / (2.0 * np.pi))
         else:
             q = numeric_ik(self.robot, p, q_near).q
-        fr = frames(self.robot, q)
-        return self._derivatives(s, p, p_s, p_ss, q, fr, jacobian(self.robot, q, fr))
+        fr = chain_frames(self.robot, q)
+        return self._derivatives(s, p, p_s, p_ss, q, fr, _end_jacobian(self.robot, fr))
 
     def _derivatives(self, s, p, p_s, p_ss, q, fr, J):
-        dq = np.linalg.solve(J, p_s[..., None])[..., 0]
-        bias = jacobian_dot_qdot(self.robot, q, dq, fr, J)
-        ddq = np.linalg.solve(J, (p_ss - bias)[..., None])[..., 0]
-        return JointSamples(s=s, p=p, p_s=p_s, p_ss=p_ss, q=q, dq=dq, ddq=ddq, frames=fr)
+        """q' = J^-1 p_s and q'' = J^-1 (p_ss - J' q'), Eq. 20."""
+        inv, _ = inverse3(J[:, 0])
+        dq = matvec3(inv, p_s.T)
+        bias = end_point_bias(self.robot, fr, dq)
+        ddq = matvec3(inv, p_ss.T - bias)
+        return JointSamples(s=s, p=p, p_s=p_s, p_ss=p_ss, q=q, dq=dq.T, ddq=ddq.T, chain=fr)
+
+
+_ALL_JOINTS = np.ones((1, 3), dtype=bool)
+
+
+def _end_jacobian(robot, fr):
+    """Jacobian of the end point, (3, 1, n, N) (one point, all joints)."""
+    return point_jacobians(robot, fr, fr.p[:, None], _ALL_JOINTS)[0]
 
 
 def smallest_singular_value(J: np.ndarray) -> np.ndarray:
-    """Smallest singular value of each 3x3 Jacobian, (N,).
+    """Smallest singular value of each 3x3 end-point Jacobian J (3, 1, 3, N), shape (N,).
 
     sigma_min >= 2 |det J| / |J|_F^2 is cheap; the SVD is only taken where that bound is
     below the acceptance threshold.
     """
-    det = np.linalg.det(J)
-    frob2 = (J * J).sum(axis=(1, 2))
+    J = J[:, 0]
+    _, det = inverse3(J)
+    frob2 = (J * J).reshape(9, -1).sum(axis=0)
     bound = 2.0 * np.abs(det) / np.maximum(frob2, 1e-300)
     low = bound < 10.0 * MIN_SINGULAR_VALUE
     if low.any():
-        bound[low] = np.linalg.svd(J[low], compute_uv=False)[:, -1]
+        bound[low] = np.linalg.svd(np.transpose(J, (2, 0, 1))[low], compute_uv=False)[:, -1]
     return bound
 
 
 def _wrap(q):
-    return np.angle(np.exp(1j * q))
+    """Angles wrapped to [-pi, pi)."""
+    return (q + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _branch_candidates(robot, p, branch):
@@ -140,7 +153,8 @@ def _branch_candidates(robot, p, branch):
 
 
 def _travel(q):
-    return float(np.abs(np.diff(np.unwrap(q, axis=0), axis=0)).sum())
+    """Joint-space travel of a (revolute) branch, sum of |wrapped increments|."""
+    return float(np.abs(_wrap(np.diff(q, axis=0))).sum())
 
 
 def _numeric_path_ik(robot, p, seed):
@@ -173,7 +187,9 @@ def _unreachable(p, mask, margin):
 
 def _fit_branch(robot, s, q):
     """Unwrap a branch along s, check continuity, shift by 2 pi to fit the limits."""
-    q = np.unwrap(q, axis=0)
+    step = np.diff(q, axis=0)
+    step[:, robot.revolute] = _wrap(step[:, robot.revolute])
+    q = q[0] + np.concatenate((np.zeros((1, q.shape[1])), np.cumsum(step, axis=0)))
     if len(s) > 2:
         step = np.abs(np.diff(q, axis=0))
         typical = np.median(step, axis=0) + 1e-9

@@ -140,7 +140,7 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
     lap('path')
     joint_path, grid = JointPath.build(robot, path, s, options.branch, piece)
     lap('kinematics')
-    m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.frames)
+    m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.chain)
     lap('dynamics')
     corner_nodes = [k for pair in corners for k in pair]
     rows = build_constraints(s, m, b, g, robot.torque_min, robot.torque_max,

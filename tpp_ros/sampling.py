@@ -15,7 +15,7 @@ import numpy as np
 from tpp_ros.errors import TppError
 from tpp_ros.joint_path import JointPath
 from tpp_ros.planning.time_law import TimeLaw
-from tpp_ros.robot.dynamics import inverse_dynamics
+from tpp_ros.robot.chain import inverse_dynamics3
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,6 @@ def evaluate_trajectory(joint_path: JointPath, law: TimeLaw, t: np.ndarray) -> T
     qd = js.dq * s_dot[:, None]
     qdd = js.dq * s_ddot[:, None] + js.ddq * (s_dot ** 2)[:, None]
     robot = joint_path.robot
-    tau = inverse_dynamics(robot, js.q, qd, qdd, fr=js.frames)
+    tau = inverse_dynamics3(robot, js.chain, qd, qdd)
     return Trajectory(joint_names=robot.joint_names, t=np.asarray(t, dtype=float), s=s,
                       s_dot=s_dot, s_ddot=s_ddot, p=js.p, q=js.q, qd=qd, qdd=qdd, tau=tau)

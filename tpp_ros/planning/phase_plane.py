@@ -114,7 +114,7 @@ class IntervalPolygons:
     Together with x_k <= x_max(s_k) at every node (``mvc``) these are all the half-planes:
     node k's acceleration bound paired with node k+1's (trapezoid with maximum acceleration)
     bounds x_k+1 from above and x_k from below; the deceleration pairs bound x_k from above
-    and x_k+1 from below. Arrays have shape (K, r^2); b = inf (or -inf) where a pair bounds
+    and x_k+1 from below. Arrays have shape (r^2, K); b = inf (or -inf) where a pair bounds
     nothing.
     """
 
@@ -133,13 +133,17 @@ class IntervalPolygons:
 def _node_halfplanes(rows: ConstraintRows):
     """Each row at each node as an upper (A >= 0) and a lower (A <= 0) half-plane A u + B x <= C.
 
+    Arrays are (R, K+1): numpy reduces fast over a leading short axis, slowly over a trailing
+    one, so every array of the planner keeps the grid as its last axis.
+
     The row lo <= c u + b x + g <= hi is c u + b x <= hi - g and -c u - b x <= g - lo; which of
     the two bounds u from above depends on the sign of c.
     """
-    c, b, g = rows.c, rows.b, rows.g
+    c, b, g = rows.c.T, rows.b.T, rows.g.T          # (R, K+1): the grid is the fast axis
+    lo, hi = rows.lo[:, None], rows.hi[:, None]
     pos = c >= 0.0
-    upper = (np.abs(c), np.where(pos, b, -b), np.where(pos, rows.hi - g, g - rows.lo))
-    lower = (-np.abs(c), np.where(pos, -b, b), np.where(pos, g - rows.lo, rows.hi - g))
+    upper = (np.abs(c), np.where(pos, b, -b), np.where(pos, hi - g, g - lo))
+    lower = (-np.abs(c), np.where(pos, -b, b), np.where(pos, g - lo, hi - g))
     return upper, lower
 
 
@@ -160,27 +164,25 @@ def interval_polygons(rows: ConstraintRows, mvc: np.ndarray | None = None) -> In
     ds = np.diff(rows.s)
     mvc = max_velocity_curve(rows) if mvc is None else mvc
     (Au, Bu, Cu), (Al, Bl, Cl) = _node_halfplanes(rows)
-    d = ds[:, None, None]
-    ci, cj = Au[:-1, :, None], Au[1:, None, :]          # |c| at node k (i) and k+1 (j)
+    d = ds[None, None, :]
+    ci, cj = Au[:, None, :-1], Au[None, :, 1:]          # |c| at node k (i) and k+1 (j)
     # Acceleration pairs (i at k, j at k+1): P x_k + Q x_k+1 <= R.
-    P = cj * (d * Bu[:-1, :, None] - ci)
-    Q = ci * (cj + d * Bu[1:, None, :])
-    R = d * (cj * Cu[:-1, :, None] + ci * Cu[1:, None, :])
+    P = cj * (d * Bu[:, None, :-1] - ci)
+    Q = ci * (cj + d * Bu[None, :, 1:])
+    R = d * (cj * Cu[:, None, :-1] + ci * Cu[None, :, 1:])
     fwd_a, fwd_b = _bound(-P, R, Q, +1)
     bwd_lo_a, bwd_lo_b = _bound(-Q, R, P, -1)
-    # Deceleration pairs (i at k+1, j at k): -|c_i'| u^R ... written the same way.
-    ci, cj = Au[1:, :, None], Au[:-1, None, :]
-    P = ci * (cj + d * Bl[:-1, None, :])
-    Q = cj * (d * Bl[1:, :, None] - ci)
-    R = d * (cj * Cl[1:, :, None] + ci * Cl[:-1, None, :])
+    # Deceleration pairs (i at k+1, j at k), the same way with the lower half-planes.
+    ci, cj = Au[:, None, 1:], Au[None, :, :-1]
+    P = ci * (cj + d * Bl[None, :, :-1])
+    Q = cj * (d * Bl[:, None, 1:] - ci)
+    R = d * (cj * Cl[:, None, 1:] + ci * Cl[None, :, :-1])
     bwd_a, bwd_b = _bound(-Q, R, P, +1)
     fwd_lo_a, fwd_lo_b = _bound(-P, R, Q, -1)
     K = len(ds)
-    return IntervalPolygons(fwd_a=fwd_a.reshape(K, -1), fwd_b=fwd_b.reshape(K, -1),
-                            fwd_lo_a=fwd_lo_a.reshape(K, -1), fwd_lo_b=fwd_lo_b.reshape(K, -1),
-                            bwd_a=bwd_a.reshape(K, -1), bwd_b=bwd_b.reshape(K, -1),
-                            bwd_lo_a=bwd_lo_a.reshape(K, -1), bwd_lo_b=bwd_lo_b.reshape(K, -1),
-                            ds=ds, mvc=mvc)
+    flat = [arr.reshape(-1, K) for arr in (fwd_a, fwd_b, fwd_lo_a, fwd_lo_b, bwd_a, bwd_b,
+                                            bwd_lo_a, bwd_lo_b)]
+    return IntervalPolygons(*flat, ds=ds, mvc=mvc)
 
 
 def _bound(num_a, num_b, den, sign, tiny=1e-300):
@@ -194,16 +196,15 @@ def _bound(num_a, num_b, den, sign, tiny=1e-300):
 def _project(Pu, Qu, Ru, Pl, Ql, Rl):
     """Fourier-Motzkin: eliminate the second variable between upper and lower half-planes.
 
-    Upper half-planes have Qu >= 0, lower ones Ql <= 0; returns the upper bound (K,) of the
-    first variable.
+    Upper half-planes (R_u, K) have Qu >= 0, lower ones (R_l, K) Ql <= 0; returns the upper
+    bound (K,) of the first variable.
     """
-    coef = Pu[:, :, None] * (-Ql[:, None, :]) + Pl[:, None, :] * Qu[:, :, None]
-    rhs = Ru[:, :, None] * (-Ql[:, None, :]) + Rl[:, None, :] * Qu[:, :, None]
-    size = np.abs(Pu[:, :, None] * Ql[:, None, :]) + np.abs(Pl[:, None, :] * Qu[:, :, None])
+    coef = Pu[:, None] * (-Ql[None]) + Pl[None] * Qu[:, None]
+    rhs = Ru[:, None] * (-Ql[None]) + Rl[None] * Qu[:, None]
+    size = np.abs(Pu[:, None] * Ql[None]) + np.abs(Pl[None] * Qu[:, None])
     pos = coef > 1e-13 * size
-    with np.errstate(divide='ignore', invalid='ignore'):
-        bound = np.where(pos, rhs / np.where(pos, coef, 1.0), np.inf)
-    return bound.reshape(len(coef), -1).min(axis=1)
+    bound = np.where(pos, rhs / np.where(pos, coef, 1.0), np.inf)
+    return bound.reshape(-1, coef.shape[-1]).min(axis=0)
 
 
 def max_velocity_curve(rows: ConstraintRows) -> np.ndarray:
@@ -219,13 +220,13 @@ def max_velocity_curve(rows: ConstraintRows) -> np.ndarray:
 
 
 def _step(a, b, x):
-    """Evaluate min_h(a x + b) row-wise for finite node values x (K,)."""
-    return (a * x[:, None] + b).min(axis=1)
+    """Evaluate min_h(a x + b) for finite node values x (K,); a, b are (H, K)."""
+    return (a * x + b).min(axis=0)
 
 
 def _step_lo(a, b, x):
-    """Evaluate max_h(a x + b) row-wise (the lower bounds)."""
-    return (a * x[:, None] + b).max(axis=1)
+    """Evaluate max_h(a x + b) (the lower bounds)."""
+    return (a * x + b).max(axis=0)
 
 
 def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:
@@ -258,7 +259,7 @@ def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
     Stops when x exceeds ``cap`` (the curve is hit; with ``clip`` it is clipped to it and goes
     on), or reaches ``stop`` (it met another curve). Returns (first node, values, reason).
     """
-    K = a.shape[0]
+    K = a.shape[1]
     out = [np.array([x0])]
     k, x = k0, x0
     atol = 1e-12 * (1.0 + x0)
@@ -273,10 +274,10 @@ def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
             out.append(cap[k + 1:j + 1])
             k, x = j, float(cap[j])
             continue
-        vals = a[k] * x + b[k]
+        vals = a[:, k] * x + b[:, k]
         h = int(np.argmin(vals))
         W = min(K - k, _WINDOW)
-        ah, bh = a[k:k + W, h], b[k:k + W, h]
+        ah, bh = a[h, k:k + W], b[h, k:k + W]
         if not np.isfinite(vals[h]):
             seq = np.array([np.inf])
             W = 1
@@ -284,7 +285,7 @@ def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
             Pc = np.cumprod(ah)
             seq = Pc * (x + np.cumsum(bh / Pc))
             prev = np.concatenate(([x], seq[:-1]))
-            true = (a[k:k + W] * prev[:, None] + b[k:k + W]).min(axis=1)
+            true = (a[:, k:k + W] * prev + b[:, k:k + W]).min(axis=0)
             off = true < seq - 1e-12 * (np.abs(true) + 1.0)
             if off.any():
                 i = int(np.argmax(off))
@@ -320,8 +321,8 @@ class _Sweeper:
         self.poly = poly
         self.X = X
         self.K = len(poly.ds)
-        self._ra = poly.bwd_a[::-1]
-        self._rb = poly.bwd_b[::-1]
+        self._ra = np.ascontiguousarray(poly.bwd_a[:, ::-1])
+        self._rb = np.ascontiguousarray(poly.bwd_b[:, ::-1])
         self._rX = X[::-1]
         self.steps = 0
         self.calls = 0

@@ -25,15 +25,15 @@ def acceleration_bounds(rows: ConstraintRows, x: np.ndarray):
 
     Rows with (numerically) zero inertia coefficient bound x, not s_ddot, and are skipped.
     """
-    c, b, g = rows.c, rows.b, rows.g
+    c, b, g = rows.c.T, rows.b.T, rows.g.T      # (R, K+1): reduce over the short axis first
     big = np.abs(c) > 1e-12
     safe = np.where(big, c, 1.0)
-    bx = b * x[:, None]
-    to_hi = (rows.hi - g - bx) / safe
-    to_lo = (rows.lo - g - bx) / safe
+    bx = b * x
+    to_hi = (rows.hi[:, None] - g - bx) / safe
+    to_lo = (rows.lo[:, None] - g - bx) / safe
     upper = np.where(big, np.where(c > 0.0, to_hi, to_lo), np.inf)
     lower = np.where(big, np.where(c > 0.0, to_lo, to_hi), -np.inf)
-    return lower.max(axis=1), upper.min(axis=1)
+    return lower.max(axis=0), upper.min(axis=0)
 
 
 def end_accelerations(rows: ConstraintRows, x: np.ndarray):

@@ -59,7 +59,7 @@ def puma3r_branches(robot: RobotModel, points: np.ndarray) -> dict:
         q2 = np.arctan2(y, x2) - np.arctan2(rho * np.sin(psi), a2 + rho * np.cos(psi))
         q3 = psi + phi
         q = np.stack((q1, q2, q3), axis=1) - robot.theta
-        q = np.angle(np.exp(1j * q))                     # wrap to (-pi, pi]
+        q = (q + np.pi) % (2.0 * np.pi) - np.pi         # wrap to [-pi, pi)
         out[name] = IkSolution(q=q, reachable=reachable,
                                margin=np.minimum(shoulder_margin, elbow_margin))
     return out

@@ -147,3 +147,4 @@ def position_hessian(robot: RobotModel, q: np.ndarray) -> np.ndarray:
             else:
                 H[:, :, i, j] = dz
     return H
+

@@ -8,28 +8,32 @@ q_ddot = q' s_ddot + q'' s_dot^2 (Eq. 20), so Eq. 19 becomes, per joint,
     b(s) = M(q) q'' + q'^T C(q) q'
     g(s) = G(q)
 
-Inverse dynamics is linear in q_ddot and in gravity, so m and g are one Newton-Euler pass with
-two motion sets at rest, (q_ddot = q', no gravity) and (0, gravity), and b one pass with
-(q_dot = q', q_ddot = q''), all on the same configurations.
+Inverse dynamics is linear in q_ddot and in gravity, so m and g come from one recursive
+Newton-Euler pass over two motion sets at rest, (q_ddot = q', no gravity) and (0, gravity),
+which skips every velocity term, and b from one pass with (q_dot = q', q_ddot = q''); each
+pass handles all grid points at once.
+``tpp_ros.robot.dynamics`` and ``lagrange_euler`` (the paper's Eq. 15-16) compute the same
+torques by other routes; the tests check that they agree.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tpp_ros.robot.dynamics import link_geometry, newton_euler
-from tpp_ros.robot.kinematics import Frames, frames
+from tpp_ros.robot.chain import chain_frames, ChainFrames, link_inertia, newton_euler3
 from tpp_ros.robot.model import RobotModel
 
 
 def reduced_dynamics(robot: RobotModel, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
-                     fr: Frames | None = None):
-    """Return m, b, g of Eq. 21, each of shape (N, n)."""
-    fr = frames(robot, q) if fr is None else fr
-    geom = link_geometry(robot, fr)
-    # At rest: m (q_ddot = q', no gravity) and g (gravity only); then b with velocity q'.
-    base_acc = np.zeros((2, 1, 3))
-    base_acc[1, 0] = -robot.gravity
-    m, g = newton_euler(robot, geom, None, np.stack((dq, np.zeros_like(q))), base_acc)
-    b = newton_euler(robot, geom, dq[None], ddq[None], np.zeros(3))[0]
-    return m, b, g
+                     fr: ChainFrames | None = None):
+    """Return m, b, g of Eq. 21 for q, q', q'' of shape (N, n); each result is (N, n)."""
+    fr = chain_frames(robot, q) if fr is None else fr
+    links = link_inertia(robot, fr)
+    dqT, ddqT = dq.T, ddq.T                                   # (n, N)
+    # Two sets at rest (no velocity terms at all): (q_ddot = q', no gravity), (0, gravity).
+    rest_acc = np.stack((dqT, np.zeros_like(dqT)), axis=1)   # (n, 2, N)
+    base = np.zeros((3, 2, 1))
+    base[:, 1, 0] = -robot.gravity
+    rest = newton_euler3(robot, fr, links, None, rest_acc, base)
+    b = newton_euler3(robot, fr, links, dqT[:, None], ddqT[:, None], np.zeros((3, 1, 1)))
+    return rest[:, 0].T, b[:, 0].T, rest[:, 1].T

@@ -1,0 +1,199 @@
+"""Pure conversions between ROS messages and the planner's arrays (no node, no numerics).
+
+Everything here can be called without a running ROS graph: it builds and reads message
+objects only. The node (:mod:`tpp_ros.node`) uses these functions; so do the tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Pose, PoseArray
+import numpy as np
+from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from tpp_ros.errors import TppError
+
+#: Keys every status message carries, OK or ERROR (values are text, ``nan`` when unknown).
+STATUS_KEYS = ('request', 'source', 'cycle_time', 'conventional_cycle_time', 'path_length',
+               'grid_points', 'plan_ms')
+
+_NS_PER_S = 1_000_000_000
+
+
+def normalise_frame(frame_id: str) -> str:
+    """Return a frame name without the leading ``/`` that tf2 ignores."""
+    return (frame_id or '').strip().lstrip('/')
+
+
+def check_frame(frame_id: str, base_frame: str) -> None:
+    """Raise TppError('invalid_input') if a set ``frame_id`` differs from a set ``base_frame``."""
+    given, expected = normalise_frame(frame_id), normalise_frame(base_frame)
+    if given and expected and given != expected:
+        raise TppError('invalid_input', f'control points are in frame {given!r}, but this '
+                       f'planner works in the robot base frame {expected!r} (parameter '
+                       'base_frame); transform them first')
+
+
+def points_from_pose_array(msg: PoseArray, base_frame: str = '') -> np.ndarray:
+    """Return the control points (n, 3), m: the positions of ``msg.poses`` (no orientations).
+
+    Raises TppError('invalid_input') for an empty message, a frame that differs from
+    ``base_frame`` (when both are set) and NaN or infinite coordinates. The number of points
+    is checked by the planner (2, 4 or 3n+1).
+    """
+    check_frame(msg.header.frame_id, base_frame)
+    if len(msg.poses) == 0:
+        raise TppError('invalid_input', 'the PoseArray holds no poses: send 2 (straight '
+                       'line), 4 (cubic Bezier) or 3n+1 (composite Bezier) control points')
+    points = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses],
+                      dtype=float)
+    if not np.isfinite(points).all():
+        bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+        raise TppError('invalid_input', f'control point {bad} has a NaN or infinite '
+                       f'coordinate: {points[bad].tolist()}')
+    return points
+
+
+def points_from_flat(values) -> np.ndarray:
+    """Return the control points (n, 3) of a flat ``x0, y0, z0, x1, ...`` (a parameter value)."""
+    flat = np.asarray(list(values), dtype=float)
+    if flat.size == 0:
+        raise TppError('invalid_input', 'no control points given: expected x0, y0, z0, x1, ...')
+    if flat.size % 3:
+        raise TppError('invalid_input', f'control_points needs 3 numbers per point '
+                       f'(x0, y0, z0, x1, ...), got {flat.size} numbers')
+    if not np.isfinite(flat).all():
+        raise TppError('invalid_input', 'control_points contains NaN or infinite values')
+    return flat.reshape(-1, 3)
+
+
+def pose_array_from_points(points, frame_id: str = '') -> PoseArray:
+    """Build a PoseArray whose pose positions are ``points`` (identity orientations)."""
+    msg = PoseArray()
+    msg.header.frame_id = frame_id
+    for x, y, z in np.asarray(points, dtype=float).reshape(-1, 3):
+        msg.poses.append(Pose(position=Point(x=float(x), y=float(y), z=float(z))))
+    return msg
+
+
+def duration_from_seconds(seconds: float) -> Duration:
+    """Return the ``builtin_interfaces/Duration`` of a time >= 0, rounded to the nanosecond."""
+    ns = int(round(float(seconds) * _NS_PER_S))
+    return Duration(sec=ns // _NS_PER_S, nanosec=ns % _NS_PER_S)
+
+
+def seconds_from_duration(duration: Duration) -> float:
+    """Return the seconds of a ``builtin_interfaces/Duration``."""
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def trajectory_msg(trajectory, publish_effort: bool = False,
+                   frame_id: str = '') -> JointTrajectory:
+    """Build the JointTrajectory of a sampled plan, as a joint_trajectory_controller takes it.
+
+    One point per sample (``trajectory.t``, last one at the cycle time) with positions,
+    velocities and accelerations; ``effort`` holds the planned torques only when
+    ``publish_effort``. ``header.stamp`` stays zero: start when received. Samples closer than
+    the 1 ns resolution of ``time_from_start`` are merged, keeping the later one, so times are
+    strictly increasing.
+    """
+    t = np.asarray(trajectory.t, dtype=float)
+    ns = np.rint(t * _NS_PER_S).astype(np.int64)
+    keep = np.ones(len(ns), dtype=bool)
+    keep[:-1] = ns[:-1] < ns[1:]
+    msg = JointTrajectory()
+    msg.header.frame_id = frame_id
+    msg.joint_names = [str(name) for name in trajectory.joint_names]
+    q, qd, qdd, tau = (np.asarray(a, dtype=float) for a in
+                       (trajectory.q, trajectory.qd, trajectory.qdd, trajectory.tau))
+    for k in np.flatnonzero(keep):
+        point = JointTrajectoryPoint()
+        point.positions = q[k].tolist()
+        point.velocities = qd[k].tolist()
+        point.accelerations = qdd[k].tolist()
+        if publish_effort:
+            point.effort = tau[k].tolist()
+        point.time_from_start = Duration(sec=int(ns[k] // _NS_PER_S),
+                                         nanosec=int(ns[k] % _NS_PER_S))
+        msg.points.append(point)
+    return msg
+
+
+def cycle_time_msg(cycle_time: float) -> Float64:
+    """Build the ``cycle_time`` message."""
+    return Float64(data=float(cycle_time))
+
+
+def _text(value) -> str:
+    """Format a status value: floats in full precision (``repr``), None as ``nan``."""
+    if value is None:
+        return 'nan'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _status(level, name: str, message: str, hardware_id: str, values: dict) -> DiagnosticStatus:
+    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                            values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
+
+
+def ok_status(name: str, summary: dict, plan_ms: float, request: int, source: str,
+              points: int) -> DiagnosticStatus:
+    """Build the OK status of a planned request; ``summary`` is ``Plan.summary()``."""
+    conventional = summary['conventional_cycle_time']
+    conv_text = ('no trapezoid (the path has corners)' if math.isnan(conventional)
+                 else f'conventional trapezoid {conventional:.3f} s')
+    message = (f'request {request} ({source}): cycle time {summary["cycle_time"]:.3f} s, '
+               f'{conv_text}, {summary["path_length"]:.3f} m, {points} trajectory points, '
+               f'planned in {plan_ms:.0f} ms')
+    values = {
+        'request': request,
+        'source': source,
+        'cycle_time': float(summary['cycle_time']),
+        'conventional_cycle_time': float(conventional),
+        'path_length': float(summary['path_length']),
+        'grid_points': int(summary['grid_points']),
+        'plan_ms': float(plan_ms),
+        'trajectory_points': points,
+        'ik_branch': summary['ik_branch'],
+        'max_torque_ratio': float(summary['max_torque_ratio']),
+        'switching_points': ' '.join(f'{p["kind"]}@{p["s"]:.4f}'
+                                     for p in summary['switching_points']),
+    }
+    return _status(DiagnosticStatus.OK, name, message, summary['robot'], values)
+
+
+def error_status(name: str, error: TppError, plan_ms: float, request: int, source: str,
+                 hardware_id: str = '', grid_points: int | None = None) -> DiagnosticStatus:
+    """Build the ERROR status of a rejected request: reason in words, kind and place."""
+    message = f'request {request} ({source}) rejected, no trajectory published: ' \
+              f'{error.describe()}'
+    values = {
+        'request': request,
+        'source': source,
+        'cycle_time': None,
+        'conventional_cycle_time': None,
+        'path_length': None,
+        'grid_points': grid_points,
+        'plan_ms': float(plan_ms),
+        'error_kind': error.kind,
+        'reason': error.reason,
+        's': error.s,
+        'joint': error.joint or '',
+    }
+    return _status(DiagnosticStatus.ERROR, name, message, hardware_id, values)
+
+
+def status_values(status: DiagnosticStatus) -> dict:
+    """Return the ``values`` of a status as a dict of text."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def status_is_ok(status: DiagnosticStatus) -> bool:
+    """Return True for level OK."""
+    return status.level == DiagnosticStatus.OK

@@ -1,0 +1,349 @@
+"""The ROS 2 planning node ``tpp_planner``: control points in, JointTrajectory and cycle time out.
+
+A thin adapter around :func:`tpp_ros.planner.plan_path`: parameters, message conversion
+(:mod:`tpp_ros.conversions`), logging and status. Interface (names are relative, so they remap):
+
+- subscribes ``control_points`` (geometry_msgs/PoseArray, reliable, depth 100);
+- publishes ``joint_trajectory`` (trajectory_msgs/JointTrajectory), then ``cycle_time``
+  (std_msgs/Float64), then ``~/status`` (diagnostic_msgs/DiagnosticStatus, one per request);
+- service ``~/plan`` (std_srvs/Trigger) plans the ``control_points`` parameter.
+
+Requests are planned one at a time, in arrival order, by a worker thread fed from a bounded
+queue (``queue_depth``, 100): the executor thread only converts messages and queues them, so
+it keeps taking requests while one is planned. A request that finds the queue full is refused
+at once with an ERROR status and a warning, never dropped silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import queue
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseArray
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from tpp_ros import conversions, paper
+from tpp_ros.errors import TppError
+from tpp_ros.path import path_from_points
+from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, MIN_GRID_POINTS, \
+    plan_path, PlanOptions
+from tpp_ros.resources import config_path, default_robot_path
+from tpp_ros.robot.model import load_robot, RobotModel
+
+NODE_NAME = 'tpp_planner'
+#: Requests waiting to be planned, at most; one more is refused with an ERROR status.
+QUEUE_DEPTH = 100
+#: Largest grid accepted (about 5 s of planning per request at 100000).
+MAX_GRID_POINTS = 100_000
+#: Shortest sample period accepted, s (a shorter one only makes huge messages).
+MIN_SAMPLE_PERIOD = 1e-4
+#: How long shutdown waits for a plan under way, s.
+_JOIN_TIMEOUT = 10.0
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The parameters in force, validated; a request is planned with those of its arrival."""
+
+    robot: RobotModel
+    robot_path: str
+    options: PlanOptions
+    publish_effort: bool
+    base_frame: str
+    control_points: np.ndarray
+
+
+@dataclass
+class _Request:
+    number: int
+    source: str
+    settings: Settings
+    points: np.ndarray | None = None
+    error: TppError | None = None      # rejected on arrival (frame, NaN, empty)
+    reply: Future | None = None        # the ~/plan service waits on it
+
+
+def resolve_robot_path(value: str) -> Path:
+    """Return the robot YAML file a ``robot_model`` value names.
+
+    Empty: the installed ``config/puma560.yaml``. A path to an existing file (absolute, or
+    relative to the working directory) as given; otherwise a file of that name in the
+    package's ``config/`` (so ``puma560_a3_printed.yaml`` works from anywhere).
+    """
+    if not value.strip():
+        return default_robot_path()
+    path = Path(os.path.expanduser(value.strip()))
+    if path.is_file() or path.is_absolute() or len(path.parts) > 1:
+        return path
+    installed = config_path(path.name)
+    return installed if installed.is_file() else path
+
+
+def _descriptor(kind: int, text: str, **kwargs) -> ParameterDescriptor:
+    return ParameterDescriptor(type=kind, description=text, **kwargs)
+
+
+class PlannerNode(Node):
+    """Plans the time-optimal, torque-limited motion along each path it is sent."""
+
+    def __init__(self, queue_depth: int = QUEUE_DEPTH, **kwargs):
+        """Create the node; raises TppError if the start-up parameters or robot model are bad."""
+        super().__init__(NODE_NAME, **kwargs)
+        self._declare_parameters()
+        self._settings = self._build_settings({})
+        self._staged: Settings | None = None
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._commit_parameters)
+
+        self._count = 0
+        self._count_lock = threading.Lock()
+        self._queue: queue.Queue = queue.Queue(maxsize=queue_depth)
+        self._queue_depth = queue_depth
+        self._stopping = False
+
+        self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', 10)
+        self._cycle_time_pub = self.create_publisher(Float64, 'cycle_time', 10)
+        self._status_pub = self.create_publisher(DiagnosticStatus, '~/status', 10)
+        request_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                                 reliability=ReliabilityPolicy.RELIABLE)
+        self._subscription = self.create_subscription(PoseArray, 'control_points',
+                                                      self._on_control_points, request_qos)
+        self._service = self.create_service(Trigger, '~/plan', self._on_plan_service)
+        # Wakes the executor when the worker answers a ~/plan call (see _on_plan_service).
+        self._wake = self.create_guard_condition(lambda: None)
+        self._worker = threading.Thread(target=self._work, name='tpp_planner_worker',
+                                        daemon=True)
+        self._worker.start()
+        s = self._settings
+        self.get_logger().info(
+            f'ready: robot {s.robot.name} ({s.robot_path}), {s.options.grid_points} grid '
+            f'intervals, sample period {s.options.sample_period} s; send control points to '
+            f'{self._subscription.topic_name} or call {self._service.service_name}; '
+            f'trajectories on {self._trajectory_pub.topic_name}')
+
+    # ----------------------------------------------------------------------------- parameters
+
+    def _declare_parameters(self):
+        string, integer = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_INTEGER
+        double, boolean = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_BOOL
+        self.declare_parameter('robot_model', str(default_robot_path()), _descriptor(
+            string, 'Robot model YAML: a path, or a file name in the installed config/ '
+            '(empty: config/puma560.yaml). A file that is missing or malformed is refused.'))
+        self.declare_parameter('grid_points', DEFAULT_GRID_POINTS, _descriptor(
+            integer, f'Grid intervals along the path, {MIN_GRID_POINTS}..{MAX_GRID_POINTS}; '
+            'more is more exact and slower.'))
+        self.declare_parameter('sample_period', DEFAULT_SAMPLE_PERIOD, _descriptor(
+            double, f'Time between trajectory points, s, >= {MIN_SAMPLE_PERIOD}; the last point '
+            'is always at the cycle time.'))
+        self.declare_parameter('publish_effort', False, _descriptor(
+            boolean, 'Fill JointTrajectoryPoint.effort with the planned joint torques (only for '
+            'controllers with an effort command interface).'))
+        self.declare_parameter('base_frame', '', _descriptor(
+            string, 'Robot base frame; when set, control points stamped with another frame are '
+            'rejected. Empty: accept any frame.'))
+        self.declare_parameter('control_points', paper.CONTROL_POINTS.ravel().tolist(),
+                               _descriptor(ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                           'Path planned by the ~/plan service: x0, y0, z0, '
+                                           'x1, ... in m, base frame; 2, 4 or 3n+1 points '
+                                           "(default: the paper's example)."))
+
+    def _build_settings(self, changes: dict) -> Settings:
+        """Return validated settings: the current parameters overlaid with ``changes``."""
+        def value(name):
+            return changes[name] if name in changes else self.get_parameter(name).value
+
+        robot_path = resolve_robot_path(value('robot_model'))
+        current = getattr(self, '_settings', None)
+        if current is not None and 'robot_model' not in changes:
+            robot = current.robot
+        else:
+            robot = load_robot(robot_path)
+        grid = value('grid_points')
+        if not MIN_GRID_POINTS <= grid <= MAX_GRID_POINTS:
+            raise TppError('invalid_input', f'grid_points must be in {MIN_GRID_POINTS}..'
+                           f'{MAX_GRID_POINTS}, got {grid}')
+        period = value('sample_period')
+        if not (np.isfinite(period) and period >= MIN_SAMPLE_PERIOD):
+            raise TppError('invalid_input', f'sample_period must be a number of seconds >= '
+                           f'{MIN_SAMPLE_PERIOD}, got {period}')
+        options = PlanOptions(grid_points=int(grid), sample_period=float(period)).validated()
+        points = conversions.points_from_flat(value('control_points'))
+        path_from_points(points)   # 2, 4 or 3n+1 points, not degenerate
+        return Settings(robot=robot, robot_path=str(robot_path), options=options,
+                        publish_effort=bool(value('publish_effort')),
+                        base_frame=conversions.normalise_frame(value('base_frame')),
+                        control_points=points)
+
+    def _validate_parameters(self, parameters) -> SetParametersResult:
+        """Refuse a change that would not work, with the reason; the old values stay."""
+        changes = {p.name: p.value for p in parameters}
+        try:
+            self._staged = self._build_settings(changes)
+        except TppError as exc:
+            self._staged = None
+            reason = f'{", ".join(changes)}: {exc.describe()}'
+            self.get_logger().warning(f'parameter change refused: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _commit_parameters(self, parameters):
+        """Use the validated settings from the next request on."""
+        if self._staged is not None:
+            self._settings, self._staged = self._staged, None
+            changed = ', '.join(f'{p.name}={p.value!r}' for p in parameters
+                                if p.name != 'control_points')
+            if any(p.name == 'control_points' for p in parameters):
+                changed += (', ' if changed else '') + \
+                    f'control_points ({len(self._settings.control_points)} points)'
+            self.get_logger().info(f'parameters changed, in force from the next request: '
+                                   f'{changed}')
+
+    # --------------------------------------------------------------------------------- requests
+
+    def _next_number(self) -> int:
+        with self._count_lock:
+            self._count += 1
+            return self._count
+
+    def _enqueue(self, request: _Request) -> bool:
+        """Queue a request; if the queue is full, publish its refusal and return False."""
+        try:
+            self._queue.put_nowait(request)
+            return True
+        except queue.Full:
+            error = TppError('invalid_input', f'{self._queue_depth} requests are already '
+                             'waiting to be planned: request dropped, send it again later')
+            self._publish_error(request, error, 0.0)
+            return False
+
+    def _on_control_points(self, msg: PoseArray):
+        request = _Request(self._next_number(), 'control_points', self._settings)
+        try:
+            request.points = conversions.points_from_pose_array(msg, request.settings.base_frame)
+        except TppError as exc:
+            request.error = exc
+        self._enqueue(request)
+
+    async def _on_plan_service(self, _request, response):
+        """Plan the ``control_points`` parameter; answer when the worker has done so."""
+        settings = self._settings
+        request = _Request(self._next_number(), '~/plan', settings,
+                           points=settings.control_points, reply=Future())
+        if self._enqueue(request):
+            response.success, response.message = await request.reply
+        else:
+            response.success = False
+            response.message = f'request dropped: {self._queue_depth} requests already waiting'
+        return response
+
+    def _work(self):
+        """Worker thread: plan the queued requests one after the other."""
+        while True:
+            request = self._queue.get()
+            if request is None or self._stopping:
+                return
+            try:
+                reply = self._process(request)
+            except Exception as exc:   # noqa: BLE001 - a bug must not stop the node
+                if self._stopping or not self.context.ok():
+                    return   # shutting down: the publishers are going away
+                reply = (False, f'internal error: {exc!r}')
+                self.get_logger().error(f'request {request.number}: internal error {exc!r}')
+            if request.reply is not None:
+                request.reply.set_result(reply)
+                try:
+                    self._wake.trigger()
+                except Exception:   # noqa: BLE001 - executor gone at shutdown
+                    return
+
+    def _process(self, request: _Request):
+        """Plan one request and publish its outputs; return the service reply."""
+        if request.error is not None:
+            self._publish_error(request, request.error, 0.0)
+            return False, request.error.describe()
+        settings = request.settings
+        start = time.perf_counter()
+        try:
+            plan = plan_path(settings.robot, request.points, settings.options)
+        except TppError as exc:
+            self._publish_error(request, exc, (time.perf_counter() - start) * 1e3)
+            return False, exc.describe()
+        plan_ms = (time.perf_counter() - start) * 1e3
+        msg = conversions.trajectory_msg(plan.trajectory, settings.publish_effort,
+                                         settings.base_frame)
+        summary = plan.summary()
+        status = conversions.ok_status(self.get_fully_qualified_name(), summary, plan_ms,
+                                       request.number, request.source, len(msg.points))
+        self._trajectory_pub.publish(msg)
+        self._cycle_time_pub.publish(conversions.cycle_time_msg(plan.cycle_time))
+        self._status_pub.publish(status)
+        self.get_logger().info(status.message)
+        return True, f'cycle time {plan.cycle_time:.6f} s ({len(msg.points)} trajectory points)'
+
+    def _publish_error(self, request: _Request, error: TppError, plan_ms: float):
+        status = conversions.error_status(self.get_fully_qualified_name(), error, plan_ms,
+                                          request.number, request.source,
+                                          request.settings.robot.name,
+                                          request.settings.options.grid_points)
+        self._status_pub.publish(status)
+        self.get_logger().error(status.message)
+
+    # -------------------------------------------------------------------------------- shutdown
+
+    def destroy_node(self):
+        """Stop the worker (a plan under way is finished, queued requests are dropped)."""
+        self._stopping = True
+        dropped = 0
+        while True:
+            try:
+                dropped += self._queue.get_nowait() is not None
+            except queue.Empty:
+                break
+        if dropped:
+            self.get_logger().warning(f'shutting down: {dropped} queued request(s) not '
+                                      'planned')
+        self._queue.put(None)
+        self._worker.join(_JOIN_TIMEOUT)
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Entry point of ``planner``: spin until Ctrl-C or SIGTERM; returns the exit code."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except TppError as exc:
+        print(f'{NODE_NAME}: cannot start: {exc.describe()}', file=sys.stderr)
+        return 1
+    except ParameterException as exc:   # e.g. a params file with the wrong type
+        print(f'{NODE_NAME}: cannot start: bad parameter: {exc}', file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,263 @@
+"""Batched kinematics of the DH chain in component-first layout (the planner's hot path).
+
+Arrays put the batch of N configurations LAST, e.g. rotations (3, 3, n+1, N) and vectors
+(3, ..., N): numpy's elementwise work and its reductions over the short leading axes then run
+over contiguous memory, several times faster than the (N, ..., 3) layout for N ~ 1000.
+``kinematics.py`` offers the same quantities in the (N, ...) layout for everyone else.
+
+Joint ``i`` (0-based) moves about (or along) the z axis of frame ``i``; frame 0 is the base.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tpp_ros.robot.model import RobotModel
+
+
+def cross3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Cross product of component-first arrays (3, ...), broadcasting the rest."""
+    return np.stack((u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                     u[0] * v[1] - u[1] * v[0]))
+
+
+def dot3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Dot product over the leading component axis."""
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+
+@dataclass(frozen=True)
+class ChainFrames:
+    """All frames of a batch: R (3, 3, n+1, N), origins o (3, n+1, N), end point p (3, N)."""
+
+    R: np.ndarray
+    o: np.ndarray
+    p: np.ndarray
+
+    @property
+    def z(self) -> np.ndarray:
+        """Frame z axes (3, n+1, N): the joint axes."""
+        return self.R[:, 2]
+
+
+def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
+    """Forward kinematics T_i = A_1 ... A_i (Eq. 1-2) for q of shape (N, n)."""
+    q = np.atleast_2d(q)
+    qT = q.T                                                  # (n, N)
+    rev = robot.revolute[:, None]
+    theta = np.where(rev, qT + robot.theta[:, None], robot.theta[:, None])
+    d = np.where(rev, robot.d[:, None], qT + robot.d[:, None])
+    ct, st = np.cos(theta), np.sin(theta)
+    n, N = qT.shape
+    R = np.empty((3, 3, n + 1, N))
+    o = np.empty((3, n + 1, N))
+    R[:, :, 0] = np.eye(3)[:, :, None]
+    o[:, 0] = 0.0
+    for i in range(n):
+        ca, sa, a = np.cos(robot.alpha[i]), np.sin(robot.alpha[i]), robot.a[i]
+        Ri = R[:, :, i]
+        # Columns of A_i's rotation: x = (ct, st, 0), y = (-st ca, ct ca, sa), z = (st sa, -ct sa, ca).
+        x_col = Ri[:, 0] * ct[i] + Ri[:, 1] * st[i]
+        R[:, 0, i + 1] = x_col
+        R[:, 1, i + 1] = (-Ri[:, 0] * st[i] + Ri[:, 1] * ct[i]) * ca + Ri[:, 2] * sa
+        R[:, 2, i + 1] = (Ri[:, 0] * st[i] - Ri[:, 1] * ct[i]) * sa + Ri[:, 2] * ca
+        o[:, i + 1] = o[:, i] + a * x_col + Ri[:, 2] * d[i]
+    tool = robot.tool_offset
+    Rn = R[:, :, n]
+    p = o[:, n] + Rn[:, 0] * tool[0] + Rn[:, 1] * tool[1] + Rn[:, 2] * tool[2]
+    return ChainFrames(R=R, o=o, p=p)
+
+
+def point_jacobians(robot: RobotModel, fr: ChainFrames, points: np.ndarray,
+                    moved_by: np.ndarray):
+    """Linear and angular Jacobians (3, P, n, N) of P points fixed to links.
+
+    ``points`` (3, P, N) in the base frame; ``moved_by`` (P, n) says which joints move each
+    point. Column j is ``z_j x (p - o_j)`` or ``z_j`` (prismatic) for the point's velocity,
+    ``z_j`` or 0 for its body's angular velocity (Eq. 9, 13).
+    """
+    n = robot.dof
+    Z = fr.z[:, None, :n]                                     # (3, 1, n, N)
+    lever = points[:, :, None] - fr.o[:, None, :n]
+    mask = moved_by[None, :, :, None]
+    rev = robot.revolute[None, None, :, None]
+    Jv = np.where(rev, cross3(Z, lever), Z) * mask
+    Jw = np.where(rev, Z, 0.0) * mask
+    return Jv, Jw
+
+
+def point_bias(robot: RobotModel, fr: ChainFrames, points: np.ndarray, moved_by: np.ndarray,
+               qd: np.ndarray, Jv: np.ndarray):
+    """Velocity-product accelerations dJv/dt q_dot and dJw/dt q_dot of the points (Eq. 14).
+
+    ``qd`` is (n, N). Uses dz_j/dt = omega_j x z_j and do_j/dt, with omega_j the angular
+    velocity of the body carrying axis j. Returns (a, alpha, v), each (3, P, N), v = Jv q_dot.
+    """
+    n = robot.dof
+    Z = fr.z[:, :n]                                           # (3, n, N)
+    O = fr.o[:, :n]
+    qdz = qd[None] * Z
+    rev = robot.revolute[None, :, None]
+    spin = np.where(rev, qdz, 0.0)
+    omega = np.cumsum(spin, axis=1) - spin                    # sum over l < j
+    zdot = cross3(omega, Z)                                   # (3, n, N)
+    lower = np.tril(np.ones((n, n), dtype=bool), -1)[None, :, :, None]   # [j, l]: l < j
+    contrib = np.where(rev[:, None], cross3(qdz[:, None], O[:, :, None] - O[:, None]),
+                       qdz[:, None])
+    odot = (contrib * lower).sum(axis=2)                      # (3, n, N)
+    w = qd[None, None] * moved_by[None, :, :, None]           # (1, P, n, N)
+    v = (Jv * w).sum(axis=2)                                  # (3, P, N)
+    lever = points[:, :, None] - O[:, None]
+    dJv = np.where(rev[:, None], cross3(zdot[:, None], lever)
+                   + cross3(Z[:, None], v[:, :, None] - odot[:, None]), zdot[:, None])
+    a = (dJv * w).sum(axis=2)
+    alpha = (np.where(rev[:, None], zdot[:, None], 0.0) * w).sum(axis=2)
+    return a, alpha, v
+
+
+def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.ndarray:
+    """J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N), by a velocity recursion (Eq. 14).
+
+    Column i of J is z_i x (p - o_i) (or z_i); its time derivative is
+    dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_i x z_i.
+    """
+    n = robot.dof
+    z, o, p = fr.z, fr.o, fr.p
+    omega = np.zeros_like(p)          # angular velocity of the body carrying axis i
+    odot = np.zeros_like(p)           # velocity of origin i
+    cols = []
+    for i in range(n):
+        zi = z[:, i]
+        zdot = cross3(omega, zi)
+        if robot.revolute[i]:
+            cols.append((zi, zdot, True))
+            omega_next = omega + qd[i] * zi
+            odot_next = odot + cross3(omega_next, o[:, i + 1] - o[:, i])
+        else:
+            cols.append((zi, zdot, False))
+            omega_next = omega
+            odot_next = odot + cross3(omega, o[:, i + 1] - o[:, i]) + qd[i] * zi
+        odot_i = odot
+        cols[-1] = cols[-1] + (odot_i,)
+        omega, odot = omega_next, odot_next
+    pdot = odot + cross3(omega, p - o[:, n])       # the end point rides on the last link
+    acc = 0.0
+    for i, (zi, zdot, rev, odot_i) in enumerate(cols):
+        if rev:
+            jdot = cross3(zdot, p - o[:, i]) + cross3(zi, pdot - odot_i)
+        else:
+            jdot = zdot
+        acc = acc + qd[i] * jdot
+    return acc
+
+
+def inverse3(J: np.ndarray):
+    """Inverse and determinant of 3x3 matrices J (3, 3, N) by the adjugate."""
+    c00 = J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]
+    c01 = J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]
+    c02 = J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]
+    det = J[0, 0] * c00 + J[0, 1] * c01 + J[0, 2] * c02
+    adj = np.stack((
+        np.stack((c00, J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2], J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1])),
+        np.stack((c01, J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0], J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2])),
+        np.stack((c02, J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1], J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])),
+    ))
+    safe = np.where(det != 0.0, det, 1.0)
+    return adj / safe, det
+
+
+def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A v for A (3, 3, N) and v (3, N)."""
+    return A[:, 0] * v[0] + A[:, 1] * v[1] + A[:, 2] * v[2]
+
+
+@dataclass(frozen=True)
+class LinkInertia:
+    """Centres of mass (3, n, N) and principal axes (3, n, 3, N) of the links, base frame."""
+
+    com: np.ndarray
+    axes: np.ndarray      # axes[:, i, a] is principal axis a of link i
+    moments: np.ndarray   # (n, 3) principal moments
+
+    def apply(self, i: int, u: np.ndarray) -> np.ndarray:
+        """I_i u for vectors u of shape (3, ..., N)."""
+        e = self.axes[:, i]                                   # (3, 3 axes, N)
+        out = 0.0
+        for a in range(3):
+            ea = e[:, a].reshape((3,) + (1,) * (u.ndim - 2) + (-1,))
+            out = out + (self.moments[i, a] * dot3(ea, u)) * ea
+        return out
+
+
+def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
+    """Rotate each link's centre of mass and principal axes of inertia into the base frame."""
+    R = fr.R[:, :, 1:]                                        # (3, 3, n, N)
+    com = fr.o[:, 1:] + R[:, 0] * robot.com[:, 0][None, :, None] \
+        + R[:, 1] * robot.com[:, 1][None, :, None] + R[:, 2] * robot.com[:, 2][None, :, None]
+    lam, vec = np.linalg.eigh(robot.inertia)                  # vec[i][:, a]: axis a, link frame
+    axes = np.stack([R[:, 0] * vec[:, 0, a][None, :, None] + R[:, 1] * vec[:, 1, a][None, :, None]
+                     + R[:, 2] * vec[:, 2, a][None, :, None] for a in range(3)], axis=2)
+    return LinkInertia(com=com, axes=axes, moments=lam)
+
+
+def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qdd: np.ndarray,
+                  base_acc: np.ndarray) -> np.ndarray:
+    """Recursive Newton-Euler for k motion sets on the same N configurations.
+
+    ``qdd`` and ``qd`` (or None: the sets are at rest, every velocity term is skipped) have
+    shape (n, k, N); ``base_acc`` (3, k, 1) is the fictitious base acceleration (-gravity).
+    Returns the joint torques (n, k, N), actuator inertia I^a q_ddot included.
+    """
+    n = robot.dof
+    z, o, com = fr.z, fr.o, links.com
+    k, N = qdd.shape[1], qdd.shape[2]
+    moving = qd is not None
+    omega = np.zeros((3, k, N))
+    alpha = np.zeros((3, k, N))
+    acc_o = np.broadcast_to(base_acc, (3, k, N))
+    omegas, alphas, acc_com = [], [], []
+    for i in range(n):
+        zi = z[:, i][:, None]                                 # (3, 1, N)
+        r = (o[:, i + 1] - o[:, i])[:, None]
+        rc = (com[:, i] - o[:, i + 1])[:, None]
+        if robot.revolute[i]:
+            alpha = alpha + qdd[i] * zi
+            if moving:
+                qd_z = qd[i] * zi
+                alpha = alpha + cross3(omega, qd_z)
+                omega = omega + qd_z
+            acc_o = acc_o + cross3(alpha, r)
+        else:
+            acc_o = acc_o + cross3(alpha, r) + qdd[i] * zi
+            if moving:
+                acc_o = acc_o + 2.0 * cross3(omega, qd[i] * zi)
+        if moving:
+            acc_o = acc_o + cross3(omega, cross3(omega, r))
+            acc_com.append(acc_o + cross3(alpha, rc) + cross3(omega, cross3(omega, rc)))
+        else:
+            acc_com.append(acc_o + cross3(alpha, rc))
+        omegas.append(omega)
+        alphas.append(alpha)
+    tau = np.empty((n, k, N))
+    force = np.zeros((3, k, N))
+    moment = np.zeros((3, k, N))
+    for i in reversed(range(n)):
+        f_link = robot.mass[i] * acc_com[i]
+        moment = (moment + cross3((o[:, i + 1] - o[:, i])[:, None], force)
+                  + cross3((com[:, i] - o[:, i])[:, None], f_link) + links.apply(i, alphas[i]))
+        if moving:
+            w = omegas[i]
+            moment = moment + cross3(w, links.apply(i, w))
+        force = force + f_link
+        tau[i] = dot3(moment if robot.revolute[i] else force, z[:, i][:, None])
+    return tau + robot.actuator_inertia[:, None, None] * qdd
+
+
+def inverse_dynamics3(robot: RobotModel, fr: ChainFrames, qd: np.ndarray, qdd: np.ndarray,
+                      gravity: bool = True) -> np.ndarray:
+    """Joint torques (N, n) for states (q of ``fr``, qd, qdd of shape (N, n))."""
+    base = (-robot.gravity if gravity else np.zeros(3))[:, None, None]
+    tau = newton_euler3(robot, fr, link_inertia(robot, fr), qd.T[:, None], qdd.T[:, None], base)
+    return tau[:, 0].T
