@@ -88,7 +88,7 @@ class JointPath:
         q_near = np.stack([np.interp(s, self._s_ref, self._q_ref[:, j])
                            for j in range(self.robot.dof)], axis=1)
         if self.branch in PUMA_BRANCHES:
-            q = puma3r_branches(self.robot, p)[self.branch].q
+            q = puma3r_branches(self.robot, p, (self.branch,))[self.branch].q
             q = q + 2.0 * np.pi * np.round((q_near - q) / (2.0 * np.pi))
         else:
             q = numeric_ik(self.robot, p, q_near).q

@@ -452,15 +452,14 @@ def _classify(poly, rows, x, X, corner_nodes, junction_nodes):
     tol = 1e-9 * (1.0 + x)
     acc = x[1:] >= fwd - tol[1:]
     dec = x[:-1] >= bwd - tol[:-1]
-    real = poly.ds > 0.0
     label = np.where(acc & dec, 'B', np.where(acc, 'A', np.where(dec, 'D', 'N')))
-    idx = np.flatnonzero(real)
-    runs = []                      # (label, first interval, last interval)
-    for k in idx:
-        if runs and runs[-1][0] == label[k]:
-            runs[-1][2] = k
-        else:
-            runs.append([label[k], k, k])
+    idx = np.flatnonzero(poly.ds > 0.0)          # zero-length junction intervals say nothing
+    lab = label[idx]
+    cut = np.flatnonzero(lab[1:] != lab[:-1]) + 1
+    first_of = np.concatenate(([0], cut))
+    last_of = np.concatenate((cut - 1, [len(lab) - 1]))
+    # Runs of equal label: (label, first interval, last interval).
+    runs = [(lab[a], int(idx[a]), int(idx[b])) for a, b in zip(first_of, last_of)]
     points = []
     bangs = [i for i, r in enumerate(runs) if r[0] in 'AD']
     for i0, i1 in zip(bangs[:-1], bangs[1:]):

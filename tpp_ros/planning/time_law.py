@@ -116,6 +116,8 @@ def _distance_after(x0, u0, gamma, elapsed, ds):
     r = np.clip(np.sqrt(x0) * elapsed + 0.5 * u0 * elapsed ** 2, 0.0, ds)
     for _ in range(8):
         err = _time_to(x0, u0, gamma, r) - elapsed
+        if np.abs(err).max(initial=0.0) < 1e-15:
+            break
         speed = np.sqrt(_quadratic_x(x0, u0, gamma, r))
         r = np.clip(r - err * speed, 0.0, ds)
     return r

@@ -19,8 +19,11 @@ from tpp_ros.robot.model import RobotModel
 
 def cross3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Cross product of component-first arrays (3, ...), broadcasting the rest."""
-    return np.stack((u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
-                     u[0] * v[1] - u[1] * v[0]))
+    out = np.empty(np.broadcast_shapes(u.shape, v.shape))
+    np.subtract(u[1] * v[2], u[2] * v[1], out=out[0])
+    np.subtract(u[2] * v[0], u[0] * v[2], out=out[1])
+    np.subtract(u[0] * v[1], u[1] * v[0], out=out[2])
+    return out
 
 
 def dot3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -175,31 +178,30 @@ def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LinkInertia:
-    """Centres of mass (3, n, N) and principal axes (3, n, 3, N) of the links, base frame."""
+    """Centres of mass (3, n, N) and inertia tensors (3, 3, n, N) of the links, base frame."""
 
     com: np.ndarray
-    axes: np.ndarray      # axes[:, i, a] is principal axis a of link i
-    moments: np.ndarray   # (n, 3) principal moments
+    tensor: np.ndarray    # about the centre of mass: I_b = R I R^T
 
     def apply(self, i: int, u: np.ndarray) -> np.ndarray:
-        """I_i u for vectors u of shape (3, ..., N)."""
-        e = self.axes[:, i]                                   # (3, 3 axes, N)
-        out = 0.0
-        for a in range(3):
-            ea = e[:, a].reshape((3,) + (1,) * (u.ndim - 2) + (-1,))
-            out = out + (self.moments[i, a] * dot3(ea, u)) * ea
-        return out
+        """I_i u for vectors u of shape (3, k, N)."""
+        I = self.tensor[:, :, i][:, :, None]                  # (3, 3, 1, N)
+        return I[:, 0] * u[0] + I[:, 1] * u[1] + I[:, 2] * u[2]
 
 
 def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
-    """Rotate each link's centre of mass and principal axes of inertia into the base frame."""
+    """Rotate each link's centre of mass and inertia tensor into the base frame."""
     R = fr.R[:, :, 1:]                                        # (3, 3, n, N)
     com = fr.o[:, 1:] + R[:, 0] * robot.com[:, 0][None, :, None] \
         + R[:, 1] * robot.com[:, 1][None, :, None] + R[:, 2] * robot.com[:, 2][None, :, None]
+    # I_b = R I R^T = sum_a lam_a (R e_a)(R e_a)^T over the principal axes e_a of I.
     lam, vec = np.linalg.eigh(robot.inertia)                  # vec[i][:, a]: axis a, link frame
-    axes = np.stack([R[:, 0] * vec[:, 0, a][None, :, None] + R[:, 1] * vec[:, 1, a][None, :, None]
-                     + R[:, 2] * vec[:, 2, a][None, :, None] for a in range(3)], axis=2)
-    return LinkInertia(com=com, axes=axes, moments=lam)
+    tensor = 0.0
+    for a in range(3):
+        e = (R[:, 0] * vec[:, 0, a][None, :, None] + R[:, 1] * vec[:, 1, a][None, :, None]
+             + R[:, 2] * vec[:, 2, a][None, :, None])         # (3, n, N)
+        tensor = tensor + lam[:, a][None, None, :, None] * e[:, None] * e[None, :]
+    return LinkInertia(com=com, tensor=tensor)
 
 
 def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qdd: np.ndarray,

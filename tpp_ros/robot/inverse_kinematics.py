@@ -30,8 +30,9 @@ class IkSolution:
     margin: np.ndarray     # (N,) distance to the workspace boundary (0 at a singularity)
 
 
-def puma3r_branches(robot: RobotModel, points: np.ndarray) -> dict:
-    """Closed-form IK of the PUMA-type arm for every branch; returns ``{name: IkSolution}``.
+def puma3r_branches(robot: RobotModel, points: np.ndarray, names=None) -> dict:
+    """Closed-form IK of the PUMA-type arm; returns ``{name: IkSolution}`` for the branches
+    ``names`` (default: all four).
 
     With a2 = a[1], a3 = a[2], d3 = d[2] and d4 = tool z-offset, the wrist centre is
     ``px = c1 x2 - s1 d3, py = s1 x2 + c1 d3, pz = -(a2 s2 + a3 s23 - d4 c23)`` where
@@ -50,13 +51,16 @@ def puma3r_branches(robot: RobotModel, points: np.ndarray) -> dict:
     reachable = (r2 >= 0.0) & (elbow_margin >= 0.0)
     x2_abs = np.sqrt(np.clip(r2, 0.0, None))
     psi_abs = np.arccos(np.clip(cos_psi, -1.0, 1.0))
+    azimuth = np.arctan2(p[:, 1], p[:, 0])
+    y = -p[:, 2]
+    sin_psi, cos_psi = np.sin(psi_abs), np.cos(psi_abs)
     out = {}
-    for name, (shoulder, elbow) in PUMA_BRANCHES.items():
+    for name in (PUMA_BRANCHES if names is None else names):
+        shoulder, elbow = PUMA_BRANCHES[name]
         x2 = shoulder * x2_abs
-        q1 = np.arctan2(p[:, 1], p[:, 0]) - np.arctan2(d3, x2)
+        q1 = azimuth - np.arctan2(d3, x2)
         psi = elbow * psi_abs
-        y = -p[:, 2]
-        q2 = np.arctan2(y, x2) - np.arctan2(rho * np.sin(psi), a2 + rho * np.cos(psi))
+        q2 = np.arctan2(y, x2) - np.arctan2(rho * elbow * sin_psi, a2 + rho * cos_psi)
         q3 = psi + phi
         q = np.stack((q1, q2, q3), axis=1) - robot.theta
         q = (q + np.pi) % (2.0 * np.pi) - np.pi         # wrap to [-pi, pi)

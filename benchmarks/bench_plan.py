@@ -1,0 +1,113 @@
+"""Time a full plan of the paper's example for several grid sizes; print a table.
+
+    .venv/bin/python benchmarks/bench_plan.py [--repeat 30]
+
+A full plan is path + IK/kinematics + reduced dynamics + maximum-velocity curve and
+integration + sampling at 10 ms (the conventional trapezoid is timed separately, it is only
+for comparison). Medians over repeated runs in one process. For scale, the same process also
+times the independent LP reference solver (test/reference_solver.py, scipy HiGHS) on the same
+constraint rows: the ratio says how much faster the planner is than solving the LP.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import platform
+import sys
+import time
+import tracemalloc
+
+import numpy as np
+import scipy
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+
+from reference_solver import lp_profile, profile_time  # noqa: E402
+from tpp_ros import paper  # noqa: E402
+from tpp_ros.planner import plan_path, PlanOptions  # noqa: E402
+from tpp_ros.planning.conventional import fastest_trapezoid  # noqa: E402
+from tpp_ros.resources import default_robot_path  # noqa: E402
+from tpp_ros.robot.model import load_robot  # noqa: E402
+
+STAGES = ('path', 'kinematics', 'dynamics', 'phase_plane', 'sampling')
+
+
+def _cpu() -> str:
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or 'unknown'
+
+
+def time_plans(robot, grid, repeat):
+    """Median wall time of full plans and of each stage, ms."""
+    options = PlanOptions(grid_points=grid, conventional=False)
+    plan_path(robot, paper.CONTROL_POINTS, options)          # warm caches
+    totals, stages = [], {k: [] for k in STAGES}
+    for _ in range(repeat):
+        start = time.perf_counter()
+        plan = plan_path(robot, paper.CONTROL_POINTS, options)
+        totals.append((time.perf_counter() - start) * 1e3)
+        for k in STAGES:
+            stages[k].append(plan.timings[k])
+    return plan, float(np.median(totals)), {k: float(np.median(v)) for k, v in stages.items()}
+
+
+def time_reference(plan, repeat):
+    """Median time of the LP reference on the plan's own torque rows, ms, and its cycle time."""
+    robot, s = plan.robot, plan.rows.s
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        x = lp_profile(s, plan.m, plan.b, plan.g, robot.torque_min, robot.torque_max)[0]
+        times.append((time.perf_counter() - start) * 1e3)
+    return float(np.median(times)), profile_time(s, x)
+
+
+def peak_memory(robot, grid):
+    """Peak Python-heap memory of one plan, MiB (tracemalloc)."""
+    tracemalloc.start()
+    plan_path(robot, paper.CONTROL_POINTS, PlanOptions(grid_points=grid, conventional=False))
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 2 ** 20
+
+
+def main(argv=None) -> int:
+    """Run the benchmark and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--repeat', type=int, default=30)
+    parser.add_argument('--grids', type=int, nargs='+', default=[100, 1000, 10000])
+    args = parser.parse_args(argv)
+    robot = load_robot(default_robot_path())
+    print(f'machine: {_cpu()}, {platform.python_implementation()} {platform.python_version()}, '
+          f'numpy {np.__version__}, scipy {scipy.__version__}')
+    print("problem: the paper's Bezier, PUMA 560 (3R), torque limits only\n")
+    head = (f'{"N":>6} {"plan ms":>8} ' + ' '.join(f'{k:>11}' for k in STAGES)
+            + f' {"us/node":>8} {"LP ms":>8} {"LP/plan":>8} {"T plan s":>10} {"T LP s":>10}')
+    print(head)
+    base = None
+    for grid in args.grids:
+        reps = max(3, args.repeat if grid <= 2000 else args.repeat // 5)
+        plan, total, stages = time_plans(robot, grid, reps)
+        lp_ms, lp_t = time_reference(plan, 1 if grid > 2000 else 3)
+        per_node = total * 1e3 / grid
+        base = base or per_node
+        print(f'{grid:>6} {total:8.2f} ' + ' '.join(f'{stages[k]:11.2f}' for k in STAGES)
+              + f' {per_node:8.2f} {lp_ms:8.1f} {lp_ms / total:8.1f} {plan.cycle_time:10.6f}'
+              f' {lp_t:10.6f}')
+    start = time.perf_counter()
+    fastest_trapezoid(plan.rows)
+    print(f'\nconventional trapezoid at N = {args.grids[-1]}: '
+          f'{(time.perf_counter() - start) * 1e3:.1f} ms (not part of a plan)')
+    print(f'peak heap of one plan at N = 10000: {peak_memory(robot, 10000):.1f} MiB')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
