@@ -6,11 +6,14 @@ planner (a phase-plane switching-point integrator): it never integrates
 maximum-acceleration / maximum-deceleration curves, never searches for
 switching points and never touches the maximum-velocity curve explicitly.
 Instead the whole problem is posed as ONE sparse linear program and handed to
-a general-purpose LP solver (HiGHS via :func:`scipy.optimize.linprog`,
-dual simplex or interior point).  A bug
-in the integrator's switching logic, curve intersection or tangency handling
-therefore cannot be reproduced here; the two methods only have to agree
-because they solve the same mathematical problem.
+a general-purpose LP solver (HiGHS via :func:`scipy.optimize.linprog`, dual
+simplex or interior point), which finds the global optimum of the discrete
+problem with no problem-specific logic.  A bug in the integrator's switching
+logic, curve intersection or tangency handling therefore cannot be reproduced
+here; the two methods only have to agree because they solve the same
+mathematical problem.  (The only preprocessing is an exact removal of rows
+that are redundant within their own node, which cannot change the feasible
+set and can be switched off with ``prune=False``.)
 
 Problem
 -------
@@ -53,7 +56,14 @@ is too coarse for this argument to apply.
 
 The scheme is first-order accurate in ``ds`` (explicit Euler forwards,
 implicit Euler backwards), so :func:`reference_cycle_time` solves on several
-grids and Richardson-extrapolates the cycle time.
+grids and Richardson-extrapolates the cycle time; the observed order on smooth
+problems is close to 1 and the extrapolated time is then accurate to roughly
+``1e-7 .. 1e-6`` relative with the default grids.
+
+Cost: the LP has ``2K+1`` variables and about ``2R(K+1)`` rows.  Simplex needs
+O(K) pivots of O(K) each (the basis inverse of the ``x`` chain is dense), so
+run time grows roughly quadratically; ``K = 20000`` takes about 0.5-2 s for
+one or two rows and 4-8 s for six coupled rows.
 """
 
 from dataclasses import dataclass, field
@@ -111,11 +121,10 @@ def lp_profile(s, m, b, g, lo, hi, x_cap=None, x_start=0.0, x_end=0.0, method='a
         HiGHS algorithm.  The optimum is unique, so this only affects speed.
         Dual simplex needs about one pivot per node off the cap and each pivot
         costs O(K) (the basis inverse of the ``x`` chain is dense), so it is
-        O(K^2) but predictable.  HiGHS' interior point method (IPX, iterative
-        linear algebra) is much faster when the rows reduce to plain bounds on
-        ``u`` (all ``b == 0``) and there is no finite ``x_cap``, but degrades
-        badly otherwise.  Measured, IPM wins when there is no finite
-        ``x_cap`` and dual simplex wins otherwise; ``'auto'`` chooses so.
+        O(K^2).  HiGHS' interior point method (IPX, iterative linear algebra,
+        with crossover to a basic solution) is several times faster when no
+        ``x_cap`` is finite, but 2-4x slower than dual simplex when the
+        profile rides a cap.  ``'auto'`` chooses by that rule.
     prune : bool
         Drop row sides that are redundant within their own node (see
         :func:`_redundant_rows`).  This leaves the feasible set, hence the

@@ -250,3 +250,33 @@ def test_richardson_synthetic():
     r = richardson((100, 200, 400), [3.01, 2.99, 3.001])
     assert r.method == 'first-order' and r.T == pytest.approx(2 * 3.001 - 2.99)
     assert richardson((100, 200, 400), [2.0, 2.0, 2.0]).method == 'converged'
+
+
+def test_pruning_is_exact():
+    """Dropping per-node redundant row sides never changes the LP optimum."""
+    rng = np.random.default_rng(7)
+    compared = 0
+    for _ in range(40):
+        K, R = 150, int(rng.integers(2, 6))
+        s = np.linspace(0.0, 1.0, K + 1)
+        freq, phase = rng.uniform(0, 4, (1, R)), rng.uniform(0, 6, (1, R))
+        m = rng.uniform(-1, 1.5, (1, R)) + 0.8 * np.sin(freq * s[:, None] + phase)
+        m[:, 0] = 0.0 if rng.random() < 0.3 else m[:, 0]      # velocity-only row
+        b = rng.uniform(-0.5, 0.5, (1, R)) * np.cos(freq * s[:, None])
+        b[:, 0] = 1.0 if not m[:, 0].any() else b[:, 0]
+        g = 0.1 * rng.uniform(-1, 1, (1, R)) * np.sin(2 * s[:, None])
+        lo, hi = -rng.uniform(0.5, 2, R), rng.uniform(0.5, 2, R)
+        cap = None if rng.random() < 0.5 else rng.uniform(0.2, 2) + 0.1 * np.sin(5 * s)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter('error')
+                x_full, T_full = lp_profile(s, m, b, g, lo, hi, x_cap=cap, prune=False)
+        except (ValueError, RuntimeWarning):
+            continue
+        x_pruned, T_pruned = lp_profile(s, m, b, g, lo, hi, x_cap=cap, prune=True)
+        np.testing.assert_allclose(x_pruned, x_full, rtol=0, atol=1e-9 * (1 + x_full.max()))
+        assert_profile_feasible(s, x_pruned, np.broadcast_to(m, (K + 1, R)),
+                                np.broadcast_to(b, (K + 1, R)), np.broadcast_to(g, (K + 1, R)),
+                                lo, hi, cap)
+        compared += 1
+    assert compared >= 10
