@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 from reference_solver import lp_profile, profile_time  # noqa: E402
 from tpp_ros import paper  # noqa: E402
 from tpp_ros.planner import plan_path, PlanOptions  # noqa: E402
-from tpp_ros.planning.conventional import fastest_trapezoid  # noqa: E402
+from tpp_ros.planning.conventional import conventional_profile  # noqa: E402
 from tpp_ros.resources import default_robot_path  # noqa: E402
 from tpp_ros.robot.model import load_robot  # noqa: E402
 
@@ -102,7 +102,7 @@ def main(argv=None) -> int:
               + f' {per_node:8.2f} {lp_ms:8.1f} {lp_ms / total:8.1f} {plan.cycle_time:10.6f}'
               f' {lp_t:10.6f}')
     start = time.perf_counter()
-    fastest_trapezoid(plan.rows)
+    conventional_profile(plan.rows)
     print(f'\nconventional trapezoid at N = {args.grids[-1]}: '
           f'{(time.perf_counter() - start) * 1e3:.1f} ms (not part of a plan)')
     print(f'peak heap of one plan at N = 10000: {peak_memory(robot, 10000):.1f} MiB')

@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def plan_json(plan, include_trajectory: bool = True) -> dict:
-    """The JSON form of a plan (see the README for the fields)."""
+    """Return the JSON form of a plan (see the README for the fields)."""
     out = plan.summary()
     if include_trajectory:
         tr = plan.trajectory
@@ -67,7 +67,7 @@ def _reduction(plan) -> float:
 
 
 def paper_table(curve, line) -> str:
-    """The reproduction table: ours beside the paper's figures."""
+    """Return the reproduction table: ours beside the paper's figures."""
     rep = paper.REPORTED
     rows = [('Bezier path length (m)', curve.path_length, rep['path_length']),
             ('optimal cycle time (s)', curve.cycle_time, rep['cycle_time']),
@@ -84,7 +84,7 @@ def paper_table(curve, line) -> str:
 
 
 def plan_table(plan) -> str:
-    """A plan's key figures as text."""
+    """Return a plan's key figures as text."""
     out = [f'robot {plan.robot.name}, IK branch {plan.joint_path.branch}, '
            f'{plan.summary()["grid_points"]} grid intervals',
            f'path length            {plan.path_length:.4f} m',

@@ -88,7 +88,7 @@ def duration_from_seconds(seconds: float) -> Duration:
 
 def seconds_from_duration(duration: Duration) -> float:
     """Return the seconds of a ``builtin_interfaces/Duration``."""
-    return duration.sec + duration.nanosec * 1e-9
+    return (duration.sec * _NS_PER_S + duration.nanosec) / _NS_PER_S
 
 
 def trajectory_msg(trajectory, publish_effort: bool = False,
@@ -143,8 +143,12 @@ def _status(level, name: str, message: str, hardware_id: str, values: dict) -> D
 
 
 def ok_status(name: str, summary: dict, plan_ms: float, request: int, source: str,
-              points: int) -> DiagnosticStatus:
-    """Build the OK status of a planned request; ``summary`` is ``Plan.summary()``."""
+              points: int, requested_grid: int | None = None) -> DiagnosticStatus:
+    """Build the OK status of a planned request; ``summary`` is ``Plan.summary()``.
+
+    ``grid_points`` is the grid the plan used (the planner may refine the requested one);
+    ``grid_points_requested`` the parameter value.
+    """
     conventional = summary['conventional_cycle_time']
     conv_text = ('no trapezoid (the path has corners)' if math.isnan(conventional)
                  else f'conventional trapezoid {conventional:.3f} s')
@@ -159,6 +163,7 @@ def ok_status(name: str, summary: dict, plan_ms: float, request: int, source: st
         'path_length': float(summary['path_length']),
         'grid_points': int(summary['grid_points']),
         'plan_ms': float(plan_ms),
+        'grid_points_requested': requested_grid,
         'trajectory_points': points,
         'ik_branch': summary['ik_branch'],
         'max_torque_ratio': float(summary['max_torque_ratio']),
@@ -170,7 +175,10 @@ def ok_status(name: str, summary: dict, plan_ms: float, request: int, source: st
 
 def error_status(name: str, error: TppError, plan_ms: float, request: int, source: str,
                  hardware_id: str = '', grid_points: int | None = None) -> DiagnosticStatus:
-    """Build the ERROR status of a rejected request: reason in words, kind and place."""
+    """Build the ERROR status of a rejected request: reason in words, kind and place.
+
+    ``grid_points`` here is the requested grid (no plan was made).
+    """
     message = f'request {request} ({source}) rejected, no trajectory published: ' \
               f'{error.describe()}'
     values = {

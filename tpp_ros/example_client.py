@@ -51,7 +51,7 @@ class Reply:
 
     @property
     def values(self) -> dict:
-        """Return the status values (text)."""
+        """Return the values of the status, as text."""
         return conversions.status_values(self.status)
 
 
@@ -184,7 +184,8 @@ def format_reply(reply: Reply) -> str:
         return '\n'.join(lines)
     traj = reply.trajectory
     conventional = float(values['conventional_cycle_time'])
-    lines += [f'trajectory points        {len(traj.points)} (joints {", ".join(traj.joint_names)})',
+    joints = ', '.join(traj.joint_names)
+    lines += [f'trajectory points        {len(traj.points)} (joints {joints})',
               f'cycle time               {reply.cycle_time:.4f} s',
               'conventional cycle time  ' + ('n/a (path with corners)' if math.isnan(conventional)
                                              else f'{conventional:.4f} s'),

@@ -15,7 +15,7 @@ from tpp_ros.errors import TppError
 from tpp_ros.path import Path
 from tpp_ros.robot.chain import chain_frames, ChainFrames, end_point_bias, inverse3, matvec3, \
     point_jacobians
-from tpp_ros.robot.inverse_kinematics import numeric_ik, PUMA_BRANCHES, puma3r_branches
+from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, PUMA_BRANCHES
 from tpp_ros.robot.model import RobotModel
 
 #: Smallest singular value of the Jacobian (m/rad) accepted on a path.
@@ -36,16 +36,26 @@ class JointSamples:
     chain: ChainFrames  # the frames of every configuration (component-first layout)
 
 
+def merge_samples(a: JointSamples, b: JointSamples, order: np.ndarray) -> JointSamples:
+    """Concatenate two sets of samples and reorder them (``order`` indexes a then b)."""
+    def join(x, y, axis=0):
+        return np.take(np.concatenate((x, y), axis=axis), order, axis=axis)
+    chain = ChainFrames(R=join(a.chain.R, b.chain.R, -1), o=join(a.chain.o, b.chain.o, -1),
+                        p=join(a.chain.p, b.chain.p, -1))
+    return JointSamples(s=join(a.s, b.s), p=join(a.p, b.p), p_s=join(a.p_s, b.p_s),
+                        p_ss=join(a.p_ss, b.p_ss), q=join(a.q, b.q), dq=join(a.dq, b.dq),
+                        ddq=join(a.ddq, b.ddq), chain=chain)
+
+
 class JointPath:
     """A Cartesian path mapped to joint space on one IK branch."""
 
-    def __init__(self, robot: RobotModel, path: Path, branch: str, offsets: np.ndarray,
-                 s_ref: np.ndarray, q_ref: np.ndarray):
+    def __init__(self, robot: RobotModel, path: Path, branch: str, s_ref: np.ndarray,
+                 q_ref: np.ndarray):
         self.robot = robot
         self.path = path
         self.branch = branch
-        self._offsets = offsets      # 2*pi multiples that put the branch inside the limits
-        self._s_ref = s_ref
+        self._s_ref = s_ref          # the grid and the branch on it (unwrapped, in the limits)
         self._q_ref = q_ref
 
     @classmethod
@@ -59,32 +69,51 @@ class JointPath:
         if robot.dof != 3:
             raise TppError('robot_model', f'following a position path needs 3 joints, the model '
                            f'has {robot.dof}')
-        candidates = _branch_candidates(robot, p, branch)
+        candidates = _branch_candidates(robot, p, branch, s)
         problems = []
         for name, q in candidates:
             q, problem = _fit_branch(robot, s, q)
             if problem is None:
+                jp = cls(robot, path, name, s, q)
                 fr = chain_frames(robot, q)
                 J = _end_jacobian(robot, fr)
-                sv = smallest_singular_value(J)
-                worst = int(np.argmin(sv))
-                if sv[worst] < MIN_SINGULAR_VALUE:
-                    problem = TppError('singular', f'branch {name} passes a kinematic singularity '
-                                       f'(smallest Jacobian singular value {sv[worst]:.2e})',
-                                       s=s[worst])
+                problem = jp._singularity(s, piece, smallest_singular_value(J))
             if problem is not None:
                 problems.append(problem)
                 continue
-            offsets = np.round((q[0] - _wrap(q[0])) / (2.0 * np.pi)) * 2.0 * np.pi
-            jp = cls(robot, path, name, offsets, s, q)
-            samples = jp._derivatives(s, p, p_s, p_ss, q, fr, J)
-            return jp, samples
+            return jp, jp._derivatives(s, p, p_s, p_ss, q, fr, J)
         raise _best_problem(problems)
 
-    def evaluate(self, s: np.ndarray) -> JointSamples:
+    def _singularity(self, s, piece, sv):
+        """Return a TppError if the path comes within MIN_SINGULAR_VALUE of a singularity.
+
+        Between two nodes the smallest singular value can dip much lower than at either of
+        them (it falls like |s - s*| towards a singular point), so the cells around every
+        V-shaped local minimum are searched on a finer sampling.
+        """
+        worst = int(np.argmin(sv))
+        value, where = sv[worst], s[worst]
+        inner = np.arange(1, len(sv) - 1)
+        left, mid, right = sv[inner - 1], sv[inner], sv[inner + 1]
+        dips = inner[(mid <= left) & (mid <= right)
+                     & (mid < 2.0 * np.maximum(left - mid, right - mid) + MIN_SINGULAR_VALUE)]
+        if value >= MIN_SINGULAR_VALUE and len(dips):
+            fine = np.concatenate([np.linspace(s[k - 1], s[k + 1], 33) for k in dips])
+            pieces = None if piece is None else np.repeat(np.asarray(piece)[dips], 33)
+            js = self.evaluate(fine, pieces)
+            fine_sv = smallest_singular_value(_end_jacobian(self.robot, js.chain))
+            i = int(np.argmin(fine_sv))
+            if fine_sv[i] < value:
+                value, where = fine_sv[i], fine[i]
+        if value < MIN_SINGULAR_VALUE:
+            return TppError('singular', f'branch {self.branch} passes a kinematic singularity '
+                            f'(smallest Jacobian singular value {value:.2e})', s=where)
+        return None
+
+    def evaluate(self, s: np.ndarray, piece=None) -> JointSamples:
         """Return the joint path at any s on the same branch (used for time sampling)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        p, p_s, p_ss = self.path.evaluate(s)
+        p, p_s, p_ss = self.path.evaluate(s, piece)
         q_near = np.stack([np.interp(s, self._s_ref, self._q_ref[:, j])
                            for j in range(self.robot.dof)], axis=1)
         if self.branch in PUMA_BRANCHES:
@@ -96,7 +125,7 @@ class JointPath:
         return self._derivatives(s, p, p_s, p_ss, q, fr, _end_jacobian(self.robot, fr))
 
     def _derivatives(self, s, p, p_s, p_ss, q, fr, J):
-        """q' = J^-1 p_s and q'' = J^-1 (p_ss - J' q'), Eq. 20."""
+        """Return the samples with q' = J^-1 p_s and q'' = J^-1 (p_ss - J' q') (Eq. 20)."""
         inv, _ = inverse3(J[:, 0])
         dq = matvec3(inv, p_s.T)
         bias = end_point_bias(self.robot, fr, dq)
@@ -133,7 +162,7 @@ def _wrap(q):
     return (q + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def _branch_candidates(robot, p, branch):
+def _branch_candidates(robot, p, branch, s):
     """Yield (name, q) per branch to try, in order of preference."""
     if robot.ik_solver == 'puma3r':
         sols = puma3r_branches(robot, p)
@@ -143,13 +172,15 @@ def _branch_candidates(robot, p, branch):
                            f'of {list(PUMA_BRANCHES)}')
         unreachable = ~sols[names[0]].reachable
         if unreachable.any():
-            raise _unreachable(p, unreachable, sols[names[0]].margin)
+            k = int(np.argmax(unreachable))
+            raise TppError('unreachable', f'path point {p[k].round(4).tolist()} is outside the '
+                           'workspace of the arm', s=s[k])
         found = [(name, sols[name].q) for name in names]
         # Shortest joint-space travel first: the branch a person would pick by eye.
         return sorted(found, key=lambda item: _travel(item[1]))
     seed = 0.5 * (np.clip(robot.position_min, -np.pi, np.pi)
                   + np.clip(robot.position_max, -np.pi, np.pi))
-    return [('numeric', _numeric_path_ik(robot, p, seed))]
+    return [('numeric', _numeric_path_ik(robot, p, seed, s))]
 
 
 def _travel(q):
@@ -157,7 +188,7 @@ def _travel(q):
     return float(np.abs(_wrap(np.diff(q, axis=0))).sum())
 
 
-def _numeric_path_ik(robot, p, seed):
+def _numeric_path_ik(robot, p, seed, s):
     """Continuation along the path: sequential on a coarse subset, then batched refinement."""
     N = len(p)
     coarse = np.unique(np.linspace(0, N - 1, min(N, 65)).round().astype(int))
@@ -166,7 +197,8 @@ def _numeric_path_ik(robot, p, seed):
     for k in coarse:
         sol = numeric_ik(robot, p[k:k + 1], q)
         if not sol.reachable[0]:
-            raise TppError('unreachable', f'no IK solution for point {p[k].round(4).tolist()}')
+            raise TppError('unreachable', f'no IK solution for point {p[k].round(4).tolist()}',
+                           s=s[k])
         q = sol.q[0]
         q_coarse.append(q)
     q_coarse = np.array(q_coarse)
@@ -175,14 +207,9 @@ def _numeric_path_ik(robot, p, seed):
     sol = numeric_ik(robot, p, guess)
     if not sol.reachable.all():
         k = int(np.argmin(sol.reachable))
-        raise TppError('unreachable', f'no IK solution for point {p[k].round(4).tolist()}')
+        raise TppError('unreachable', f'no IK solution for point {p[k].round(4).tolist()}',
+                       s=s[k])
     return sol.q
-
-
-def _unreachable(p, mask, margin):
-    k = int(np.argmax(mask))
-    return TppError('unreachable', f'path point {p[k].round(4).tolist()} is outside the '
-                    'workspace of the arm', s=None)
 
 
 def _fit_branch(robot, s, q):

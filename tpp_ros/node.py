@@ -29,6 +29,7 @@ from geometry_msgs.msg import PoseArray
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -105,8 +106,12 @@ class PlannerNode(Node):
     def __init__(self, queue_depth: int = QUEUE_DEPTH, **kwargs):
         """Create the node; raises TppError if the start-up parameters or robot model are bad."""
         super().__init__(NODE_NAME, **kwargs)
-        self._declare_parameters()
-        self._settings = self._build_settings({})
+        try:
+            self._declare_parameters()
+            self._settings = self._build_settings({})
+        except BaseException:
+            Node.destroy_node(self)   # nothing of ours to stop yet
+            raise
         self._staged: Settings | None = None
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._commit_parameters)
@@ -124,9 +129,13 @@ class PlannerNode(Node):
                                  reliability=ReliabilityPolicy.RELIABLE)
         self._subscription = self.create_subscription(PoseArray, 'control_points',
                                                       self._on_control_points, request_qos)
-        self._service = self.create_service(Trigger, '~/plan', self._on_plan_service)
-        # Wakes the executor when the worker answers a ~/plan call (see _on_plan_service).
-        self._wake = self.create_guard_condition(lambda: None)
+        # A ~/plan call waits (as a coroutine) for the worker; in a group of its own, so the
+        # subscription keeps taking requests meanwhile, and the guard condition that wakes the
+        # executor when the worker has answered is not blocked by the waiting call.
+        waiting = ReentrantCallbackGroup()
+        self._service = self.create_service(Trigger, '~/plan', self._on_plan_service,
+                                            callback_group=waiting)
+        self._wake = self.create_guard_condition(lambda: None, callback_group=waiting)
         self._worker = threading.Thread(target=self._work, name='tpp_planner_worker',
                                         daemon=True)
         self._worker.start()
@@ -289,11 +298,12 @@ class PlannerNode(Node):
                                          settings.base_frame)
         summary = plan.summary()
         status = conversions.ok_status(self.get_fully_qualified_name(), summary, plan_ms,
-                                       request.number, request.source, len(msg.points))
+                                       request.number, request.source, len(msg.points),
+                                       settings.options.grid_points)
+        self.get_logger().info(status.message)
         self._trajectory_pub.publish(msg)
         self._cycle_time_pub.publish(conversions.cycle_time_msg(plan.cycle_time))
         self._status_pub.publish(status)
-        self.get_logger().info(status.message)
         return True, f'cycle time {plan.cycle_time:.6f} s ({len(msg.points)} trajectory points)'
 
     def _publish_error(self, request: _Request, error: TppError, plan_ms: float):
@@ -301,8 +311,8 @@ class PlannerNode(Node):
                                           request.number, request.source,
                                           request.settings.robot.name,
                                           request.settings.options.grid_points)
-        self._status_pub.publish(status)
         self.get_logger().error(status.message)
+        self._status_pub.publish(status)
 
     # -------------------------------------------------------------------------------- shutdown
 

@@ -68,9 +68,10 @@ class Path:
         return [self]
 
     def grid(self, intervals: int):
-        """Grid of about ``intervals`` intervals: uniform in s on each piece, every junction a
-        node twice (once per side, a zero-length interval between), so that a jump of the
-        curvature (or a corner) lies exactly on the grid.
+        """Return a grid of about ``intervals`` intervals, uniform in s on each piece.
+
+        Every junction is a node twice (once per side, a zero-length interval between), so
+        that a jump of the curvature (or a corner) lies exactly on the grid.
 
         Returns (s, piece index per node, junction node pairs, corner node pairs).
         """
@@ -129,7 +130,7 @@ class BezierPath(Path):
         self.control_points = _check_points(control_points, 4)
         coeff = BEZIER_BASIS @ self.control_points            # p(u) = sum_k coeff[k] u^k
         self._c = coeff
-        d = np.array([coeff[1], 2.0 * coeff[2], 3.0 * coeff[3]])          # p_u = d0 + d1 u + d2 u^2
+        d = np.array([coeff[1], 2.0 * coeff[2], 3.0 * coeff[3]])   # p_u = d0 + d1 u + d2 u^2
         self._d1 = d
         self._d2 = np.array([2.0 * coeff[2], 6.0 * coeff[3]])               # p_uu
         # |p_u|^2 is a quartic in u: its coefficients, lowest degree first.
@@ -205,7 +206,9 @@ class BezierPath(Path):
         safe = np.where(tiny, 1.0, speed)
         p_s = pu / safe[:, None]
         if tiny.any():
-            lim = puu[tiny] + 1e-300
+            # p_u ~ p_uu (u - u0) near the zero: the tangent is +p_uu leaving u0 = 0 and
+            # -p_uu arriving at u0 = 1.
+            lim = np.where((u[tiny] > 0.5)[:, None], -puu[tiny], puu[tiny]) + 1e-300
             p_s[tiny] = lim / np.linalg.norm(lim, axis=-1, keepdims=True)
         p_ss = (puu - np.einsum('ni,ni->n', puu, p_s)[:, None] * p_s) / (safe ** 2)[:, None]
         p_ss[tiny] = 0.0

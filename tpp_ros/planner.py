@@ -15,10 +15,10 @@ import time
 import numpy as np
 
 from tpp_ros.errors import TppError
-from tpp_ros.joint_path import JointPath, JointSamples
+from tpp_ros.joint_path import JointPath, JointSamples, merge_samples
 from tpp_ros.path import Path, path_from_points
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
-from tpp_ros.planning.conventional import fastest_trapezoid, TrapezoidProfile
+from tpp_ros.planning.conventional import conventional_profile, ConventionalProfile
 from tpp_ros.planning.phase_plane import PhasePlaneProfile, time_optimal_profile
 from tpp_ros.robot.model import RobotModel
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
@@ -31,6 +31,12 @@ DEFAULT_GRID_POINTS = 1000
 DEFAULT_SAMPLE_PERIOD = 0.01
 #: Fewest grid intervals accepted.
 MIN_GRID_POINTS = 10
+#: Near a zero-inertia point (some m_i(s) changes sign) the intervals within this many of the
+#: sign change are split into REFINE_FACTOR: the profile touches the maximum-velocity curve
+#: there with accelerations that change fast, and a finer grid keeps the torque between
+#: nodes as close to the limits as elsewhere.
+REFINE_REACH = 2
+REFINE_FACTOR = 16
 
 
 @dataclass(frozen=True)
@@ -77,7 +83,8 @@ class Plan:
     rows: ConstraintRows
     profile: PhasePlaneProfile
     trajectory: Trajectory
-    conventional: TrapezoidProfile | None
+    conventional: ConventionalProfile | None
+    options: PlanOptions
     timings: dict = field(default_factory=dict)
 
     @property
@@ -92,7 +99,7 @@ class Plan:
 
     @property
     def conventional_cycle_time(self) -> float:
-        """Cycle time of the fastest admissible trapezoid, s (nan if not computed)."""
+        """Cycle time of the fastest admissible trapezoid(s), s (nan if not computed)."""
         return float('nan') if self.conventional is None else self.conventional.cycle_time
 
     @property
@@ -106,8 +113,10 @@ class Plan:
             'robot': self.robot.name,
             'path_length': self.path_length,
             'cycle_time': self.cycle_time,
-            'conventional_cycle_time': self.conventional_cycle_time,
-            'grid_points': int(len(self.rows.s) - 1),
+            'conventional_cycle_time': (None if self.conventional is None
+                                        else self.conventional_cycle_time),
+            'grid_points': int(self.options.grid_points),
+            'grid_nodes': int(len(self.rows.s)),
             'ik_branch': self.joint_path.branch,
             'switching_points': [{'s': p.s, 'kind': p.kind}
                                  for p in self.profile.switching_points],
@@ -118,9 +127,35 @@ class Plan:
 
 
 def torque_ratio(robot: RobotModel, tau: np.ndarray) -> float:
-    """max over samples and joints of tau/tau_max (tau >= 0) or tau/tau_min (tau < 0)."""
+    """Return max over samples and joints of tau/tau_max (tau >= 0) or tau/tau_min (tau < 0)."""
     ratio = np.where(tau >= 0.0, tau / robot.torque_max, tau / robot.torque_min)
     return float(ratio.max()) if ratio.size else 0.0
+
+
+def _refine_near_zero_inertia(robot, joint_path, grid, piece, m, b, g):
+    """Split the intervals around sign changes of m_i(s); None when there are none.
+
+    Returns the merged samples, pieces and m, b, g, and the new index of every old node.
+    """
+    ds = np.diff(grid.s)
+    flips = np.flatnonzero((np.sign(m[1:]) != np.sign(m[:-1])).any(axis=1) & (ds > 0.0))
+    if not len(flips):
+        return None
+    near = np.unique(np.clip(flips[:, None] + np.arange(-REFINE_REACH, REFINE_REACH + 1),
+                             0, len(ds) - 1))
+    near = near[(ds[near] > 0.0) & (piece[near] == piece[near + 1])]
+    frac = np.arange(1, REFINE_FACTOR) / REFINE_FACTOR
+    s_new = (grid.s[near, None] + ds[near, None] * frac).ravel()
+    piece_new = np.repeat(piece[near], len(frac))
+    extra = joint_path.evaluate(s_new, piece_new)
+    m2, b2, g2 = reduced_dynamics(robot, extra.q, extra.dq, extra.ddq, fr=extra.chain)
+    order = np.argsort(np.concatenate((grid.s, s_new)), kind='stable')
+    where = np.empty_like(order)
+    where[order] = np.arange(len(order))
+    merged = merge_samples(grid, extra, order)
+    return (merged, np.concatenate((piece, piece_new))[order],
+            np.concatenate((m, m2))[order], np.concatenate((b, b2))[order],
+            np.concatenate((g, g2))[order], where)
 
 
 def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> Plan:
@@ -142,6 +177,13 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
     lap('kinematics')
     m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.chain)
     lap('dynamics')
+    refined = _refine_near_zero_inertia(robot, joint_path, grid, piece, m, b, g)
+    if refined is not None:
+        grid, piece, m, b, g, where = refined
+        s = grid.s
+        junctions = [(int(where[i]), int(where[j])) for i, j in junctions]
+        corners = [(int(where[i]), int(where[j])) for i, j in corners]
+        lap('refinement')
     corner_nodes = [k for pair in corners for k in pair]
     rows = build_constraints(s, m, b, g, robot.torque_min, robot.torque_max,
                              robot.joint_names, dq=grid.dq, ddq=grid.ddq,
@@ -155,8 +197,8 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
     lap('sampling')
     conventional = None
     if options.conventional:
-        conventional = fastest_trapezoid(rows) if not corners else None
+        conventional = conventional_profile(rows, corners)
         lap('conventional')
     return Plan(robot=robot, path=path, joint_path=joint_path, grid=grid, m=m, b=b, g=g,
                 rows=rows, profile=profile, trajectory=trajectory, conventional=conventional,
-                timings=timings)
+                options=options, timings=timings)

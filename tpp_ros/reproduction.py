@@ -49,7 +49,7 @@ def _no_position_limits(robot: RobotModel) -> RobotModel:
 
 
 def cases() -> list:
-    """The default reading and one variant per ambiguous datum (see NOTES.md)."""
+    """Return the default reading and one variant per ambiguous datum (see NOTES.md)."""
     base = load_robot(config_path('puma560.yaml'))
     printed = load_robot(config_path('puma560_a3_printed.yaml'))
     return [
@@ -67,7 +67,7 @@ def cases() -> list:
 
 
 def figures(robot: RobotModel, grid: int = DEFAULT_GRID_POINTS) -> dict:
-    """Everything Section 7 reports, for one robot model."""
+    """Return everything Section 7 reports, for one robot model."""
     opts = PlanOptions(grid_points=grid)
     curve = plan_path(robot, paper.CONTROL_POINTS, opts)
     line = plan_path(robot, paper.CONTROL_POINTS[[0, 3]], opts)

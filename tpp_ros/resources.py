@@ -23,5 +23,5 @@ def config_path(name: str) -> Path:
 
 
 def default_robot_path() -> Path:
-    """The paper's PUMA 560 model."""
+    """Return the path of the paper's PUMA 560 model."""
     return config_path('puma560.yaml')

@@ -6,6 +6,9 @@ s_ddot = -a to rest at the end (a triangle when v is never reached). Of all such
 fastest one whose every constraint row (joint torques; and velocity/acceleration limits where
 given) holds at every grid node. The same magnitude a is used to speed up and to slow down.
 
+A path with corners (where the arm must stop) gets one such trapezoid per stretch between
+stops; the cycle time is their sum.
+
 For a given a, the cruise speed is the largest v whose acceleration phase [0, s1], cruise
 phase and deceleration phase [L - s1, L] (s1 = v^2 / 2a) are all admissible; the cycle time
 T(a) = (L + 2 s1) / v is then minimised over a (grid search, then bounded golden section).
@@ -13,7 +16,7 @@ T(a) = (L + 2 s1) / v is then minimised over a (grid search, then bounded golden
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -65,9 +68,9 @@ def _best_s1(rows: ConstraintRows, a: np.ndarray) -> np.ndarray:
     first_bad = np.argmin(acc_ok, axis=1)
     acc_limit = np.where(acc_ok.all(axis=1), L, np.where(first_bad > 0, r[first_bad - 1], 0.0))
     last_bad = len(r) - 1 - np.argmin(dec_ok[:, ::-1], axis=1)
+    after_bad = r[np.minimum(last_bad + 1, len(r) - 1)]
     dec_limit = np.where(dec_ok.all(axis=1), L,
-                         np.where(last_bad < len(r) - 1, L - r[np.minimum(last_bad + 1,
-                                                                         len(r) - 1)], 0.0))
+                         np.where(last_bad < len(r) - 1, L - after_bad, 0.0))
     s1_max = np.minimum.reduce([acc_limit, dec_limit, np.full(len(a), 0.5 * L)])
     # Cruise at x = 2 a s1 must hold on nodes with min(r, L - r) > s1.
     cruise_cap = _cruise_cap(rows)
@@ -129,7 +132,56 @@ def _start_acceleration_bound(rows: ConstraintRows) -> float:
         c = rows.c[k] * sign
         g = rows.g[k]
         with np.errstate(divide='ignore', invalid='ignore'):
-            up = np.where(c > 0.0, (rows.hi - g) / c, np.where(c < 0.0, (rows.lo - g) / c,
-                                                                 np.inf))
+            up = np.where(c > 0.0, (rows.hi - g) / c,
+                          np.where(c < 0.0, (rows.lo - g) / c, np.inf))
         bounds.append(up.min())
     return float(min(bounds))
+
+
+@dataclass(frozen=True)
+class ConventionalProfile:
+    """One fastest trapezoid per stretch between stops; ``starts`` are their first s."""
+
+    trapezoids: tuple
+    starts: tuple
+
+    @property
+    def cycle_time(self) -> float:
+        """Total time of all stretches."""
+        return float(sum(t.cycle_time for t in self.trapezoids))
+
+    @property
+    def acceleration(self) -> float:
+        """Path acceleration a (of the first stretch)."""
+        return self.trapezoids[0].acceleration
+
+    @property
+    def speed(self) -> float:
+        """Cruise speed v (of the first stretch)."""
+        return self.trapezoids[0].speed
+
+    def x(self, s):
+        """Path speed squared along s."""
+        s = np.asarray(s, dtype=float)
+        out = np.zeros_like(s)
+        for start, trap in zip(self.starts, self.trapezoids):
+            inside = (s >= start) & (s <= start + trap.length)
+            out[inside] = trap.x(s[inside] - start)
+        return out
+
+
+def conventional_profile(rows: ConstraintRows, stops=()) -> ConventionalProfile:
+    """Fastest trapezoid on each stretch between the stop node pairs ``stops`` (corners)."""
+    bounds, first = [], 0
+    for left, right in sorted(stops):
+        bounds.append((first, left))
+        first = right
+    bounds.append((first, len(rows.s) - 1))
+    traps, starts = [], []
+    for i0, i1 in bounds:
+        sl = slice(i0, i1 + 1)
+        part = replace(rows, s=rows.s[sl], c=rows.c[sl], b=rows.b[sl], g=rows.g[sl],
+                       x_cap=rows.x_cap[sl])
+        traps.append(fastest_trapezoid(part))
+        starts.append(float(rows.s[i0]))
+    return ConventionalProfile(trapezoids=tuple(traps), starts=tuple(starts))

@@ -68,7 +68,8 @@ _X_HUGE = 1e9        # stands for "no bound" on x = s_dot^2 (m^2/s^2)
 @dataclass(frozen=True)
 class SwitchingPoint:
     """Where the optimal profile changes between maximum acceleration and deceleration.
- ``kind`` is one of ``tangent`` (Eq. 24-25), ``discontinuity`` (of the
+
+    ``kind`` is one of ``tangent`` (Eq. 24-25), ``discontinuity`` (of the
     maximum-velocity curve), ``zero_inertia`` (some m_i(s) = 0), ``velocity_limit``,
     ``corner`` (the arm must stop) or ``accel_to_decel`` (a forward curve meets a backward one).
     """
@@ -87,8 +88,8 @@ class PhasePlaneProfile:
     time_law: TimeLaw             # s(t) with the end accelerations of every interval
     mvc: np.ndarray               # (K+1,) x_max(s) of Eq. 23 at the nodes
     mvc_grid: np.ndarray          # (K+1,) grid-consistent curve X_k
-    controllable: np.ndarray      # (K+1,) backward-integrated curve (the largest x from which
-                                  # the end can still be reached)
+    controllable: np.ndarray      # (K+1,) backward-integrated curve: the largest x from
+    #                               which the end can still be reached
     switching_points: tuple
     stats: dict = field(default_factory=dict)
 
@@ -156,7 +157,8 @@ def interval_polygons(rows: ConstraintRows, mvc: np.ndarray | None = None) -> In
     one bounding it from below; the pairs of an acceleration bound at node k (|c_i| u <= C_i -
     B_i x) with one at node k+1 (row j) give
 
-        |c_i| (|c_j'| + ds B_j') x_k+1 <= |c_j'| (|c_i| - ds B_i) x_k + ds (|c_j'| C_i + |c_i| C_j')
+        |c_i| (|c_j'| + ds B_j') x_k+1
+            <= |c_j'| (|c_i| - ds B_i) x_k + ds (|c_j'| C_i + |c_i| C_j')
 
     which is the implicit trapezoidal step x_k+1 = x_k + ds (A_k(x_k) + A_k+1(x_k+1)) with
     both divisions by c multiplied out: zero-inertia points need no special case.
@@ -180,13 +182,13 @@ def interval_polygons(rows: ConstraintRows, mvc: np.ndarray | None = None) -> In
     bwd_a, bwd_b = _bound(-Q, R, P, +1)
     fwd_lo_a, fwd_lo_b = _bound(-P, R, Q, -1)
     K = len(ds)
-    flat = [arr.reshape(-1, K) for arr in (fwd_a, fwd_b, fwd_lo_a, fwd_lo_b, bwd_a, bwd_b,
-                                            bwd_lo_a, bwd_lo_b)]
+    arrays = (fwd_a, fwd_b, fwd_lo_a, fwd_lo_b, bwd_a, bwd_b, bwd_lo_a, bwd_lo_b)
+    flat = [arr.reshape(-1, K) for arr in arrays]
     return IntervalPolygons(*flat, ds=ds, mvc=mvc)
 
 
 def _bound(num_a, num_b, den, sign, tiny=1e-300):
-    """value <= (num_a other + num_b)/den where den > 0 (sign +1), >= where den < 0 (-1)."""
+    """Return (a, b) of value <= a other + b (sign +1, den > 0) or >= (sign -1, den < 0)."""
     ok = den > tiny if sign > 0 else den < -tiny
     safe = np.where(ok, den, 1.0)
     return (np.where(ok, num_a / safe, 0.0),
@@ -393,8 +395,12 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
         k = int(np.argmax(violation))
         raise TppError('torque_infeasible', 'no admissible velocity profile found (the '
                        'limits are too tight here)', s=s[k])
+    if env[-1] < x_end * (1.0 - 1e-9) - 1e-12:
+        raise TppError('invalid_input', f'end path speed {np.sqrt(x_end):.4g} m/s cannot be '
+                       f'reached: the fastest admissible arrival is {np.sqrt(env[-1]):.4g} m/s',
+                       s=s[-1])
     root = np.sqrt(env)
-    stuck = root[:-1] + root[1:] <= 0.0
+    stuck = (root[:-1] + root[1:] <= 0.0) & (poly.ds > 0.0)
     if stuck.any():
         k = int(np.argmax(stuck))
         raise TppError('torque_infeasible', 'the arm cannot move off this point within its '
@@ -452,7 +458,9 @@ def _classify(poly, rows, x, X, corner_nodes, junction_nodes):
     tol = 1e-9 * (1.0 + x)
     acc = x[1:] >= fwd - tol[1:]
     dec = x[:-1] >= bwd - tol[:-1]
-    label = np.where(acc & dec, 'B', np.where(acc, 'A', np.where(dec, 'D', 'N')))
+    on_curve = (x[:-1] >= X[:-1] - tol[:-1]) & (x[1:] >= X[1:] - tol[1:])
+    label = np.where((acc & dec) | on_curve, 'B',
+                     np.where(acc, 'A', np.where(dec, 'D', 'N')))
     idx = np.flatnonzero(poly.ds > 0.0)          # zero-length junction intervals say nothing
     lab = label[idx]
     cut = np.flatnonzero(lab[1:] != lab[:-1]) + 1
@@ -482,7 +490,8 @@ def _classify(poly, rows, x, X, corner_nodes, junction_nodes):
             ratio = np.divide(x[window], X[window], out=np.zeros(len(window)),
                               where=X[window] > 0.0)
             ratio[X[window] == 0.0] = 1.0
-            k = int(window[np.argmax(ratio)])
+            at_corner = [k for k in window if k in corner]
+            k = at_corner[0] if at_corner else int(window[np.argmax(ratio)])
             points.append(SwitchingPoint(float(rows.s[k]),
                                          _curve_kind(rows, k, X, corner, junction), k))
     return tuple(points)

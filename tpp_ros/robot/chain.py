@@ -61,7 +61,8 @@ def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
     for i in range(n):
         ca, sa, a = np.cos(robot.alpha[i]), np.sin(robot.alpha[i]), robot.a[i]
         Ri = R[:, :, i]
-        # Columns of A_i's rotation: x = (ct, st, 0), y = (-st ca, ct ca, sa), z = (st sa, -ct sa, ca).
+        # Columns of A_i's rotation: x = (ct, st, 0), y = (-st ca, ct ca, sa),
+        # z = (st sa, -ct sa, ca).
         x_col = Ri[:, 0] * ct[i] + Ri[:, 1] * st[i]
         R[:, 0, i + 1] = x_col
         R[:, 1, i + 1] = (-Ri[:, 0] * st[i] + Ri[:, 1] * ct[i]) * ca + Ri[:, 2] * sa
@@ -75,7 +76,7 @@ def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
 
 def point_jacobians(robot: RobotModel, fr: ChainFrames, points: np.ndarray,
                     moved_by: np.ndarray):
-    """Linear and angular Jacobians (3, P, n, N) of P points fixed to links.
+    """Return the linear and angular Jacobians (3, P, n, N) of P points fixed to links.
 
     ``points`` (3, P, N) in the base frame; ``moved_by`` (P, n) says which joints move each
     point. Column j is ``z_j x (p - o_j)`` or ``z_j`` (prismatic) for the point's velocity,
@@ -91,39 +92,10 @@ def point_jacobians(robot: RobotModel, fr: ChainFrames, points: np.ndarray,
     return Jv, Jw
 
 
-def point_bias(robot: RobotModel, fr: ChainFrames, points: np.ndarray, moved_by: np.ndarray,
-               qd: np.ndarray, Jv: np.ndarray):
-    """Velocity-product accelerations dJv/dt q_dot and dJw/dt q_dot of the points (Eq. 14).
-
-    ``qd`` is (n, N). Uses dz_j/dt = omega_j x z_j and do_j/dt, with omega_j the angular
-    velocity of the body carrying axis j. Returns (a, alpha, v), each (3, P, N), v = Jv q_dot.
-    """
-    n = robot.dof
-    Z = fr.z[:, :n]                                           # (3, n, N)
-    O = fr.o[:, :n]
-    qdz = qd[None] * Z
-    rev = robot.revolute[None, :, None]
-    spin = np.where(rev, qdz, 0.0)
-    omega = np.cumsum(spin, axis=1) - spin                    # sum over l < j
-    zdot = cross3(omega, Z)                                   # (3, n, N)
-    lower = np.tril(np.ones((n, n), dtype=bool), -1)[None, :, :, None]   # [j, l]: l < j
-    contrib = np.where(rev[:, None], cross3(qdz[:, None], O[:, :, None] - O[:, None]),
-                       qdz[:, None])
-    odot = (contrib * lower).sum(axis=2)                      # (3, n, N)
-    w = qd[None, None] * moved_by[None, :, :, None]           # (1, P, n, N)
-    v = (Jv * w).sum(axis=2)                                  # (3, P, N)
-    lever = points[:, :, None] - O[:, None]
-    dJv = np.where(rev[:, None], cross3(zdot[:, None], lever)
-                   + cross3(Z[:, None], v[:, :, None] - odot[:, None]), zdot[:, None])
-    a = (dJv * w).sum(axis=2)
-    alpha = (np.where(rev[:, None], zdot[:, None], 0.0) * w).sum(axis=2)
-    return a, alpha, v
-
-
 def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.ndarray:
-    """J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N), by a velocity recursion (Eq. 14).
+    """Return J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N) (Eq. 14).
 
-    Column i of J is z_i x (p - o_i) (or z_i); its time derivative is
+    By a velocity recursion: column i of J is z_i x (p - o_i) (or z_i); its time derivative is
     dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_i x z_i.
     """
     n = robot.dof
@@ -162,17 +134,16 @@ def inverse3(J: np.ndarray):
     c01 = J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]
     c02 = J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]
     det = J[0, 0] * c00 + J[0, 1] * c01 + J[0, 2] * c02
-    adj = np.stack((
-        np.stack((c00, J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2], J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1])),
-        np.stack((c01, J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0], J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2])),
-        np.stack((c02, J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1], J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])),
-    ))
+    row0 = (c00, J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2], J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1])
+    row1 = (c01, J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0], J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2])
+    row2 = (c02, J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1], J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
+    adj = np.array((row0, row1, row2))
     safe = np.where(det != 0.0, det, 1.0)
     return adj / safe, det
 
 
 def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """A v for A (3, 3, N) and v (3, N)."""
+    """Return A v for A (3, 3, N) and v (3, N)."""
     return A[:, 0] * v[0] + A[:, 1] * v[1] + A[:, 2] * v[2]
 
 
@@ -185,8 +156,8 @@ class LinkInertia:
 
     def apply(self, i: int, u: np.ndarray) -> np.ndarray:
         """I_i u for vectors u of shape (3, k, N)."""
-        I = self.tensor[:, :, i][:, :, None]                  # (3, 3, 1, N)
-        return I[:, 0] * u[0] + I[:, 1] * u[1] + I[:, 2] * u[2]
+        inertia = self.tensor[:, :, i][:, :, None]            # (3, 3, 1, N)
+        return inertia[:, 0] * u[0] + inertia[:, 1] * u[1] + inertia[:, 2] * u[2]
 
 
 def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:

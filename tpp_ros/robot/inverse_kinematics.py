@@ -31,8 +31,9 @@ class IkSolution:
 
 
 def puma3r_branches(robot: RobotModel, points: np.ndarray, names=None) -> dict:
-    """Closed-form IK of the PUMA-type arm; returns ``{name: IkSolution}`` for the branches
-    ``names`` (default: all four).
+    """Solve the PUMA-type arm in closed form: ``{name: IkSolution}`` per branch in ``names``.
+
+    By default all four branches are returned.
 
     With a2 = a[1], a3 = a[2], d3 = d[2] and d4 = tool z-offset, the wrist centre is
     ``px = c1 x2 - s1 d3, py = s1 x2 + c1 d3, pz = -(a2 s2 + a3 s23 - d4 c23)`` where

@@ -147,4 +147,3 @@ def position_hessian(robot: RobotModel, q: np.ndarray) -> np.ndarray:
             else:
                 H[:, :, i, j] = dz
     return H
-

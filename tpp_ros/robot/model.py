@@ -215,7 +215,7 @@ def _read_limits(reader, joint, key, scale):
 
 
 def _check_puma3r(reader, model):
-    """The closed-form IK assumes the PUMA-type geometry of the paper's Table 1."""
+    """Check the PUMA-type geometry of the paper's Table 1 that the closed-form IK assumes."""
     ok = (model.dof == 3 and model.revolute.all()
           and np.allclose(model.alpha, [-np.pi / 2, 0.0, np.pi / 2], atol=1e-9)
           and abs(model.a[0]) < 1e-12 and abs(model.d[0]) < 1e-12 and abs(model.d[1]) < 1e-12
@@ -253,7 +253,7 @@ class _Reader:
         return float(value)
 
     def positive(self, mapping, name, parent):
-        """Optional positive limit; absent or null means unlimited (inf)."""
+        """Read an optional positive limit; absent or null means unlimited (inf)."""
         if mapping.get(name) is None:
             return np.inf
         value = self.number(mapping, name, parent)

@@ -1,0 +1,186 @@
+"""The ``tpp-plan`` command line (tpp_ros.cli.main), run in-process with captured output."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+from planning_fixtures import plan_case
+import pytest
+
+from robots import PUMA_YAML
+from tpp_ros import paper
+from tpp_ros.cli import main
+from tpp_ros.planner import DEFAULT_GRID_POINTS
+
+LINE_ARG = '0.4,-0.4,-0.1 0.4,0.4,0.3'
+CORNER_ARG = ('0.4,-0.4,-0.1 0.45,-0.3,-0.05 0.5,0.0,0.2 0.45,0.05,0.25 0.45,0.2,0.2 '
+              '0.42,0.3,0.3 0.4,0.4,0.3')
+
+
+def _reject_constant(name):
+    raise ValueError(f'not valid JSON: {name}')
+
+
+def _strict_json(text):
+    """Parse one JSON document, refusing NaN and Infinity (not JSON, RFC 8259)."""
+    return json.loads(text, parse_constant=_reject_constant)
+
+
+def _run(capsys, argv):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _table_row(out, label):
+    """Return the two numbers (ours, the paper's) of a row of the reproduction table."""
+    for line in out.splitlines():
+        if line.startswith(label):
+            numbers = re.findall(r'-?\d+\.\d+', line[len(label):])
+            assert len(numbers) == 2, line
+            return float(numbers[0]), float(numbers[1])
+    raise AssertionError(f'no row {label!r} in\n{out}')
+
+
+def test_default_run_prints_the_paper_table(capsys):
+    """Without options: the paper's example, our figures beside the paper's."""
+    code, out, err = _run(capsys, [])
+    assert code == 0 and err == ''
+    bezier, line = plan_case('paper_bezier'), plan_case('paper_line')
+    rows = {
+        'optimal cycle time (s)': (bezier.cycle_time, 0.419),
+        'conventional cycle time (s)': (bezier.conventional_cycle_time, 0.542),
+        'straight line optimal time (s)': (line.cycle_time, 0.504),
+        'Bezier path length (m)': (bezier.path_length, 1.064),
+        'straight line length (m)': (line.path_length, 0.894),
+    }
+    for label, (ours, theirs) in rows.items():
+        got_ours, got_theirs = _table_row(out, label)
+        assert got_theirs == theirs, label
+        assert got_ours == pytest.approx(ours, abs=5e-4 + 1e-12), label
+    assert paper.REPORTED['cycle_time'] == 0.419
+    reduction, _ = _table_row(out, 'reduction (%)')
+    assert reduction == pytest.approx(
+        100.0 * (1.0 - bezier.cycle_time / bezier.conventional_cycle_time), abs=5e-3)
+    assert 'Bezier:' in out and 'Straight line:' in out
+
+
+def _check_plan_json(data, grid_points=DEFAULT_GRID_POINTS):
+    for key in ('path_length', 'cycle_time', 'conventional_cycle_time', 'max_torque_ratio'):
+        assert isinstance(data[key], float) and np.isfinite(data[key]), key
+    assert data['grid_points'] == grid_points
+    assert isinstance(data['switching_points'], list)
+    for point in data['switching_points']:
+        assert set(point) == {'s', 'kind'}
+        assert 0.0 <= point['s'] <= data['path_length'] and isinstance(point['kind'], str)
+    tr = data['trajectory']
+    assert tr['joint_names'] == ['joint_1', 'joint_2', 'joint_3']
+    n = len(tr['t'])
+    assert n >= 2
+    for key in ('q', 'qd', 'qdd', 'tau'):
+        assert len(tr[key]) == n, key
+        assert all(len(row) == 3 for row in tr[key]), key
+    t = np.array(tr['t'])
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0.0)
+    assert t[-1] == pytest.approx(data['cycle_time'], rel=1e-12)
+    assert np.all(np.array(tr['qd'])[[0, -1]] == 0.0)
+    assert data['max_torque_ratio'] < 1.001
+    return tr
+
+
+def test_json_output_is_one_object_with_the_plan(capsys):
+    """--json: one JSON object; figures and trajectory consistent with the library."""
+    code, out, err = _run(capsys, ['--json'])
+    assert code == 0 and err == ''
+    data = _strict_json(out)
+    assert isinstance(data, dict)
+    tr = _check_plan_json(data)
+    plan = plan_case('paper_bezier')
+    assert data['cycle_time'] == pytest.approx(plan.cycle_time, rel=1e-12)
+    assert data['path_length'] == pytest.approx(plan.path_length, rel=1e-12)
+    assert data['conventional_cycle_time'] == pytest.approx(plan.conventional_cycle_time,
+                                                            rel=1e-9)
+    assert [p['kind'] for p in data['switching_points']] == \
+        [p.kind for p in plan.profile.switching_points]
+    assert np.allclose(tr['q'], plan.trajectory.q, rtol=0.0, atol=1e-12)
+    assert np.allclose(tr['tau'], plan.trajectory.tau, rtol=0.0, atol=1e-9)
+    line = data['straight_line']
+    assert line['cycle_time'] == pytest.approx(plan_case('paper_line').cycle_time, rel=1e-12)
+
+
+def test_points_option_with_two_points(capsys):
+    """--points with 2 points plans the straight line (table and JSON)."""
+    code, out, err = _run(capsys, ['--points', LINE_ARG])
+    assert code == 0 and err == ''
+    line = plan_case('paper_line')
+    assert f'{line.cycle_time:.4f} s' in out
+    assert f'{line.path_length:.4f} m' in out
+    code, out, err = _run(capsys, ['--points', LINE_ARG, '--json', '--grid', '300'])
+    assert code == 0 and err == ''
+    data = _strict_json(out)
+    _check_plan_json(data, grid_points=300)
+    assert data['path_length'] == pytest.approx(line.path_length, rel=1e-12)
+    assert data['cycle_time'] == pytest.approx(line.cycle_time, rel=1e-4)
+
+
+def test_sample_period_and_speeds_options(capsys):
+    """--sample-period sets the spacing of t; --start-speed/--end-speed the end speeds."""
+    code, out, _ = _run(capsys, ['--points', LINE_ARG, '--json', '--sample-period', '0.02',
+                                 '--start-speed', '0.2', '--end-speed', '0.1'])
+    assert code == 0
+    data = _strict_json(out)
+    t = np.array(data['trajectory']['t'])
+    assert np.allclose(np.diff(t)[:-1], 0.02, rtol=0.0, atol=1e-12)
+    assert np.abs(np.array(data['trajectory']['qd'][0])).max() > 0.0
+
+
+@pytest.mark.parametrize('text', ['0.4,-0.4 0.4,0.4,0.3', 'a,b,c 1,2,3', '', '1,2,3',
+                                  '0.4,-0.4,-0.1 0.4,0.4,0.3 0.5,0.5,0.5',
+                                  'nan,0,0 0.4,0.4,0.3'])
+def test_bad_points_exit_2_with_a_message(capsys, text):
+    """Malformed or wrong-count points: exit code 2, the reason on stderr, nothing on stdout."""
+    code, out, err = _run(capsys, ['--points', text])
+    assert code == 2
+    assert out == ''
+    assert err.startswith('tpp-plan: invalid_input')
+
+
+def test_missing_robot_file_exits_2(capsys, tmp_path):
+    """--robot naming a missing file: exit code 2, robot_model error naming the file."""
+    missing = tmp_path / 'nope.yaml'
+    code, out, err = _run(capsys, ['--robot', str(missing)])
+    assert code == 2 and out == ''
+    assert 'robot_model' in err and 'nope.yaml' in err
+
+
+def test_explicit_robot_file_and_bad_options(capsys):
+    """--robot with the PUMA file works; bad option values exit 2 with a message."""
+    code, out, _ = _run(capsys, ['--robot', str(PUMA_YAML), '--points', LINE_ARG, '--json'])
+    assert code == 0 and _strict_json(out)['robot'] == 'puma560_3r'
+    for argv in (['--grid', '5'], ['--sample-period', '0'], ['--start-speed', '-1'],
+                 ['--points', LINE_ARG, '--branch', 'sideways'],
+                 ['--points', LINE_ARG, '--start-speed', '100']):
+        code, out, err = _run(capsys, argv)
+        assert code == 2 and out == '' and err.startswith('tpp-plan: '), argv
+    with pytest.raises(SystemExit) as info:
+        main(['--grid', 'many'])
+    assert info.value.code == 2
+
+
+def test_infeasible_path_exits_2(capsys):
+    """A path out of reach: exit 2, unreachable on stderr."""
+    code, out, err = _run(capsys, ['--points', '0.4,-0.4,-0.1 1.5,0.4,0.3'])
+    assert code == 2 and out == '' and 'unreachable' in err
+
+
+def test_json_of_a_corner_path_is_valid_json(capsys):
+    """A composite path with a corner plans, and --json stays valid JSON.
+
+    No NaN for the conventional time, which is not defined with a corner.
+    """
+    code, out, err = _run(capsys, ['--points', CORNER_ARG, '--json'])
+    assert code == 0, err
+    data = _strict_json(out)
+    assert 'corner' in [p['kind'] for p in data['switching_points']]
