@@ -124,7 +124,8 @@ class PlannerNode(Node):
 
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', 10)
         self._cycle_time_pub = self.create_publisher(Float64, 'cycle_time', 10)
-        self._status_pub = self.create_publisher(DiagnosticStatus, '~/status', 10)
+        # one status per request, also for a burst of refusals: as deep as the queue
+        self._status_pub = self.create_publisher(DiagnosticStatus, '~/status', QUEUE_DEPTH)
         request_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                                  reliability=ReliabilityPolicy.RELIABLE)
         self._subscription = self.create_subscription(PoseArray, 'control_points',
@@ -206,7 +207,9 @@ class PlannerNode(Node):
             self._staged = self._build_settings(changes)
         except TppError as exc:
             self._staged = None
-            reason = f'{", ".join(changes)}: {exc.describe()}'
+            reason = exc.describe()
+            if not any(name in reason for name in changes):
+                reason = f'{", ".join(changes)}: {reason}'
             self.get_logger().warning(f'parameter change refused: {reason}')
             return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)

@@ -17,6 +17,7 @@ import numpy as np
 from tpp_ros.errors import TppError
 from tpp_ros.joint_path import JointPath, JointSamples, merge_samples
 from tpp_ros.path import Path, path_from_points
+from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
 from tpp_ros.planning.conventional import conventional_profile, ConventionalProfile
 from tpp_ros.planning.phase_plane import PhasePlaneProfile, time_optimal_profile
@@ -31,12 +32,13 @@ DEFAULT_GRID_POINTS = 1000
 DEFAULT_SAMPLE_PERIOD = 0.01
 #: Fewest grid intervals accepted.
 MIN_GRID_POINTS = 10
-#: Near a zero-inertia point (some m_i(s) changes sign) the intervals within this many of the
-#: sign change are split into REFINE_FACTOR: the profile touches the maximum-velocity curve
-#: there with accelerations that change fast, and a finer grid keeps the torque between
-#: nodes as close to the limits as elsewhere.
-REFINE_REACH = 2
-REFINE_FACTOR = 16
+#: Largest estimated deviation of a row between nodes (in units of half its limit range)
+#: before the intervals concerned are refined and the profile planned again.
+ROW_ERROR_TOL = 2e-4
+#: At most this many rounds of that refinement, each splitting an interval into at most
+#: MAX_SPLIT.
+REFINE_ROUNDS = 3
+MAX_SPLIT = 64
 
 
 @dataclass(frozen=True)
@@ -132,30 +134,57 @@ def torque_ratio(robot: RobotModel, tau: np.ndarray) -> float:
     return float(ratio.max()) if ratio.size else 0.0
 
 
-def _refine_near_zero_inertia(robot, joint_path, grid, piece, m, b, g):
-    """Split the intervals around sign changes of m_i(s); None when there are none.
+@dataclass(frozen=True)
+class _GridState:
+    """The grid and everything evaluated on it, as refinement rounds pass it on."""
 
-    Returns the merged samples, pieces and m, b, g, and the new index of every old node.
-    """
+    grid: JointSamples
+    piece: np.ndarray
+    m: np.ndarray
+    b: np.ndarray
+    g: np.ndarray
+    junctions: list
+    corners: list
+
+
+def _refine(robot, joint_path, state: _GridState, split: np.ndarray) -> _GridState:
+    """Split interval k into split[k] (zero-length junction intervals stay as they are)."""
+    grid, piece = state.grid, state.piece
     ds = np.diff(grid.s)
-    flips = np.flatnonzero((np.sign(m[1:]) != np.sign(m[:-1])).any(axis=1) & (ds > 0.0))
-    if not len(flips):
-        return None
-    near = np.unique(np.clip(flips[:, None] + np.arange(-REFINE_REACH, REFINE_REACH + 1),
-                             0, len(ds) - 1))
-    near = near[(ds[near] > 0.0) & (piece[near] == piece[near + 1])]
-    frac = np.arange(1, REFINE_FACTOR) / REFINE_FACTOR
-    s_new = (grid.s[near, None] + ds[near, None] * frac).ravel()
-    piece_new = np.repeat(piece[near], len(frac))
+    split = np.where((ds > 0.0) & (piece[:-1] == piece[1:]), split, 1)
+    k = np.repeat(np.arange(len(ds)), split - 1)
+    frac = np.concatenate([np.arange(1, n) / n for n in split if n > 1]) if k.size else k
+    s_new = grid.s[k] + ds[k] * frac
+    piece_new = piece[k]
     extra = joint_path.evaluate(s_new, piece_new)
     m2, b2, g2 = reduced_dynamics(robot, extra.q, extra.dq, extra.ddq, fr=extra.chain)
     order = np.argsort(np.concatenate((grid.s, s_new)), kind='stable')
     where = np.empty_like(order)
     where[order] = np.arange(len(order))
-    merged = merge_samples(grid, extra, order)
-    return (merged, np.concatenate((piece, piece_new))[order],
-            np.concatenate((m, m2))[order], np.concatenate((b, b2))[order],
-            np.concatenate((g, g2))[order], where)
+
+    def remap(pairs):
+        return [(int(where[i]), int(where[j])) for i, j in pairs]
+
+    return _GridState(grid=merge_samples(grid, extra, order),
+                      piece=np.concatenate((piece, piece_new))[order],
+                      m=np.concatenate((state.m, m2))[order],
+                      b=np.concatenate((state.b, b2))[order],
+                      g=np.concatenate((state.g, g2))[order],
+                      junctions=remap(state.junctions), corners=remap(state.corners))
+
+
+def _plan_profile(robot, state: _GridState, options: PlanOptions):
+    """Constraint rows and the time-optimal profile on the state's grid."""
+    grid = state.grid
+    corner_nodes = [k for pair in state.corners for k in pair]
+    rows = build_constraints(grid.s, state.m, state.b, state.g, robot.torque_min,
+                             robot.torque_max, robot.joint_names, dq=grid.dq, ddq=grid.ddq,
+                             velocity_max=robot.velocity_max,
+                             acceleration_max=robot.acceleration_max, stop_nodes=corner_nodes)
+    profile = time_optimal_profile(rows, x_start=options.start_speed ** 2,
+                                   x_end=options.end_speed ** 2, corner_nodes=corner_nodes,
+                                   junction_nodes=[k for pair in state.junctions for k in pair])
+    return rows, profile
 
 
 def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> Plan:
@@ -167,7 +196,7 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
     def lap(name):
         nonlocal clock
         now = time.perf_counter()
-        timings[name] = (now - clock) * 1e3
+        timings[name] = timings.get(name, 0.0) + (now - clock) * 1e3
         clock = now
 
     path = points if isinstance(points, Path) else path_from_points(points)
@@ -177,22 +206,25 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
     lap('kinematics')
     m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.chain)
     lap('dynamics')
-    refined = _refine_near_zero_inertia(robot, joint_path, grid, piece, m, b, g)
-    if refined is not None:
-        grid, piece, m, b, g, where = refined
-        s = grid.s
-        junctions = [(int(where[i]), int(where[j])) for i, j in junctions]
-        corners = [(int(where[i]), int(where[j])) for i, j in corners]
-        lap('refinement')
-    corner_nodes = [k for pair in corners for k in pair]
-    rows = build_constraints(s, m, b, g, robot.torque_min, robot.torque_max,
-                             robot.joint_names, dq=grid.dq, ddq=grid.ddq,
-                             velocity_max=robot.velocity_max,
-                             acceleration_max=robot.acceleration_max, stop_nodes=corner_nodes)
-    profile = time_optimal_profile(rows, x_start=options.start_speed ** 2,
-                                   x_end=options.end_speed ** 2, corner_nodes=corner_nodes,
-                                   junction_nodes=[k for pair in junctions for k in pair])
+    state = _GridState(grid, piece, m, b, g, junctions, corners)
+    rows, profile = _plan_profile(robot, state, options)
     lap('phase_plane')
+    for _ in range(REFINE_ROUNDS):
+        error = interval_error(rows, profile)
+        if error.max() <= ROW_ERROR_TOL:
+            break
+        # Interpolation error falls as h^2, the bulge of x as h: split by the larger need.
+        need = error / ROW_ERROR_TOL
+        split = np.where(need > 1.0, np.ceil(np.minimum(need, MAX_SPLIT)), 1).astype(int)
+        state = _refine(robot, joint_path, state, split)
+        rows, profile = _plan_profile(robot, state, options)
+        lap('refinement')
+    if not np.isfinite(profile.cycle_time):
+        k = int(np.argmax(~np.isfinite(profile.time_law.dt)))
+        raise TppError('torque_infeasible', 'the arm cannot move off this point within its '
+                       'limits', s=rows.s[k])
+    grid, m, b, g = state.grid, state.m, state.b, state.g
+    corners = state.corners
     trajectory = sample_trajectory(joint_path, profile.time_law, options.sample_period)
     lap('sampling')
     conventional = None

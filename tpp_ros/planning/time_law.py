@@ -49,6 +49,13 @@ def end_accelerations(rows: ConstraintRows, x: np.ndarray):
     hi = np.minimum(A[:-1], total - D[1:])
     mid = np.where(lo <= hi, 0.5 * total, 0.5 * (lo + hi))
     u_left = np.clip(mid, np.minimum(lo, hi), np.maximum(lo, hi))
+    # Leaving (or reaching) rest with next to no acceleration at the resting node would take
+    # x ~ (s - s_k)^2 and an infinite time; there the curve pins x near zero anyway (the
+    # limits leave almost no acceleration), and constant acceleration is used instead.
+    moving = ds > 0.0
+    weak_start = moving & (x[:-1] <= 0.0) & (u_left < 0.01 * total)
+    weak_stop = moving & (x[1:] <= 0.0) & (total - u_left > 0.01 * total)
+    u_left = np.where(weak_start | weak_stop, 0.5 * total, u_left)
     return u_left, total - u_left
 
 

@@ -1,0 +1,54 @@
+"""How far the constraint rows can stray from their limits between grid nodes.
+
+The planner enforces every row exactly at every node. Between two nodes the true row value
+``c(s) u(s) + b(s) x(s) + g(s)`` differs from what the nodes imply by two effects, estimated
+here per interval in the rows' scaled units (1 = half the limit range):
+
+- the curvature of c, b, g along s: linear interpolation misses ``h^2/8 max|f''|``;
+- the curvature of x(s) itself: with u changing from u^L to u^R across the interval, x bulges
+  by up to ``|u^R - u^L| h / 4`` above the chord, times |b|.
+
+The planner refines the intervals whose estimate exceeds its tolerance and plans again; an
+interval that the time law cannot cross in finite time counts as infinitely wrong.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tpp_ros.planning.constraints import ConstraintRows
+from tpp_ros.planning.phase_plane import PhasePlaneProfile
+
+
+def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """|f''| at the nodes (K+1, R) by divided differences; 0 next to zero-length intervals."""
+    h = np.diff(s)
+    out = np.zeros_like(f)
+    ok = (h[:-1] > 0.0) & (h[1:] > 0.0)
+    hl, hr = np.where(ok, h[:-1], 1.0), np.where(ok, h[1:], 1.0)
+    d = ((f[2:] - f[1:-1]) / hr[:, None] - (f[1:-1] - f[:-2]) / hl[:, None]) \
+        * (2.0 / (hl + hr))[:, None]
+    out[1:-1] = np.where(ok[:, None], np.abs(d), 0.0)
+    return out
+
+
+def interval_error(rows: ConstraintRows, profile: PhasePlaneProfile) -> np.ndarray:
+    """Estimated largest deviation of any row between the nodes of each interval, (K,)."""
+    s = rows.s
+    h = np.diff(s)
+    law = profile.time_law
+    x = profile.x
+    u_abs = np.maximum(np.abs(law.u_left), np.abs(law.u_right))[:, None]
+    x_max = np.maximum(x[:-1], x[1:])[:, None]
+
+    def curvature_term(f):
+        f2 = _second_derivative(f, s)
+        return np.maximum(f2[:-1], f2[1:])
+
+    interp = (curvature_term(rows.c) * u_abs + curvature_term(rows.b) * x_max
+              + curvature_term(rows.g)) * (h * h / 8.0)[:, None]
+    bulge = (np.abs(law.u_right - law.u_left) * h / 4.0)[:, None] \
+        * np.maximum(np.abs(rows.b[:-1]), np.abs(rows.b[1:]))
+    # An interval whose quadratic x(s) touches zero inside takes an infinite time: the grid
+    # is too coarse there.
+    return np.where(np.isfinite(law.dt), (interp + bulge).max(axis=1), np.inf)
