@@ -233,8 +233,9 @@ def test_converged_cycle_time_agrees_with_the_lp_reference(name):
 def test_some_torque_is_saturated_on_every_interval(name):
     """Some joint torque is at a limit on every interval: the control is bang-bang.
 
-    Away from the switching points (2 intervals either side), at least one joint torque at
-    one of the interval's ends is at a limit (on the maximum-velocity curve too).
+    Away from the switching points (by more than two nominal grid spacings: the grid may be
+    refined around them), at least one joint torque at one of the interval's ends is at a
+    limit (on the maximum-velocity curve too).
     """
     plan = plan_case(name)
     rows = plan.rows
@@ -250,8 +251,10 @@ def test_some_torque_is_saturated_on_every_interval(name):
     closest = np.minimum(gap(left), gap(right))
     K = len(closest)
     keep = np.ones(K, dtype=bool)
+    spacing = plan.path_length / plan.options.grid_points
+    mid = 0.5 * (rows.s[:-1] + rows.s[1:])
     for point in plan.profile.switching_points:
-        keep[max(point.index - 2, 0):point.index + 3] = False
+        keep &= np.abs(mid - point.s) > 2.5 * spacing
     assert keep.sum() > 0.9 * K
     bad = np.flatnonzero(keep & (closest > SATURATED))
     assert bad.size == 0, (f'{bad.size} intervals with no saturated torque, e.g. s = '
