@@ -180,7 +180,8 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     """Recursive Newton-Euler for k motion sets on the same N configurations.
 
     ``qdd`` and ``qd`` (or None: the sets are at rest, every velocity term is skipped) have
-    shape (n, k, N); ``base_acc`` (3, k, 1) is the fictitious base acceleration (-gravity).
+    shape (n, k, N); ``base_acc`` (3, k or 1, 1 or N) is the fictitious base acceleration
+    (minus gravity).
     Returns the joint torques (n, k, N), actuator inertia I^a q_ddot included.
     """
     n = robot.dof
