@@ -19,8 +19,9 @@ from tpp_ros.robot.model import RobotModel
 
 def cross3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Cross product of component-first arrays (3, ...), broadcasting the rest."""
-    out = np.empty(np.broadcast_shapes(u.shape, v.shape))
-    np.subtract(u[1] * v[2], u[2] * v[1], out=out[0])
+    first = u[1] * v[2]
+    out = np.empty((3,) + first.shape)
+    np.subtract(first, u[2] * v[1], out=out[0])
     np.subtract(u[2] * v[0], u[0] * v[2], out=out[1])
     np.subtract(u[0] * v[1], u[1] * v[0], out=out[2])
     return out
@@ -154,11 +155,6 @@ class LinkInertia:
     com: np.ndarray
     tensor: np.ndarray    # about the centre of mass: I_b = R I R^T
 
-    def apply(self, i: int, u: np.ndarray) -> np.ndarray:
-        """I_i u for vectors u of shape (3, k, N)."""
-        inertia = self.tensor[:, :, i][:, :, None]            # (3, 3, 1, N)
-        return inertia[:, 0] * u[0] + inertia[:, 1] * u[1] + inertia[:, 2] * u[2]
-
 
 def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
     """Rotate each link's centre of mass and inertia tensor into the base frame."""
@@ -175,57 +171,68 @@ def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
     return LinkInertia(com=com, tensor=tensor)
 
 
+def _cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:
+    """Cumulative sum over the link axis (axis 1) of (3, n, ...) arrays, optionally from the tip."""
+    out = np.empty_like(x)
+    order = range(x.shape[1] - 1, -1, -1) if reverse else range(x.shape[1])
+    acc = None
+    for i in order:
+        acc = x[:, i] if acc is None else acc + x[:, i]
+        out[:, i] = acc
+    return out
+
+
 def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qdd: np.ndarray,
                   base_acc: np.ndarray) -> np.ndarray:
     """Recursive Newton-Euler for k motion sets on the same N configurations.
 
     ``qdd`` and ``qd`` (or None: the sets are at rest, every velocity term is skipped) have
     shape (n, k, N); ``base_acc`` (3, k or 1, 1 or N) is the fictitious base acceleration
-    (minus gravity).
-    Returns the joint torques (n, k, N), actuator inertia I^a q_ddot included.
+    (minus gravity). Returns the joint torques (n, k, N), actuator inertia I^a q_ddot included.
+
+    The recursions are written as cumulative sums over the links so that every step works on
+    all links at once: omega_i = sum_{j<=i} qd_j z_j, alpha_i = sum_{j<=i} (qdd_j z_j +
+    omega_{j-1} x qd_j z_j), the origin accelerations accumulate alpha_i x r_i +
+    omega_i x (omega_i x r_i); going back, the force on link i is f_i = sum_{l>=i} F_l and its
+    moment about o_i is sum_{l>=i} (c_l x F_l + N_l) - o_i x f_i.
     """
     n = robot.dof
-    z, o, com = fr.z, fr.o, links.com
     k, N = qdd.shape[1], qdd.shape[2]
-    moving = qd is not None
-    omega = np.zeros((3, k, N))
-    alpha = np.zeros((3, k, N))
-    acc_o = np.broadcast_to(base_acc, (3, k, N))
-    omegas, alphas, acc_com = [], [], []
-    for i in range(n):
-        zi = z[:, i][:, None]                                 # (3, 1, N)
-        r = (o[:, i + 1] - o[:, i])[:, None]
-        rc = (com[:, i] - o[:, i + 1])[:, None]
-        if robot.revolute[i]:
-            alpha = alpha + qdd[i] * zi
-            if moving:
-                qd_z = qd[i] * zi
-                alpha = alpha + cross3(omega, qd_z)
-                omega = omega + qd_z
-            acc_o = acc_o + cross3(alpha, r)
-        else:
-            acc_o = acc_o + cross3(alpha, r) + qdd[i] * zi
-            if moving:
-                acc_o = acc_o + 2.0 * cross3(omega, qd[i] * zi)
-        if moving:
-            acc_o = acc_o + cross3(omega, cross3(omega, r))
-            acc_com.append(acc_o + cross3(alpha, rc) + cross3(omega, cross3(omega, rc)))
-        else:
-            acc_com.append(acc_o + cross3(alpha, rc))
-        omegas.append(omega)
-        alphas.append(alpha)
-    tau = np.empty((n, k, N))
-    force = np.zeros((3, k, N))
-    moment = np.zeros((3, k, N))
-    for i in reversed(range(n)):
-        f_link = robot.mass[i] * acc_com[i]
-        moment = (moment + cross3((o[:, i + 1] - o[:, i])[:, None], force)
-                  + cross3((com[:, i] - o[:, i])[:, None], f_link) + links.apply(i, alphas[i]))
-        if moving:
-            w = omegas[i]
-            moment = moment + cross3(w, links.apply(i, w))
-        force = force + f_link
-        tau[i] = dot3(moment if robot.revolute[i] else force, z[:, i][:, None])
+    Z = fr.z[:, :n, None]                                     # (3, n, 1, N) joint axes
+    O = fr.o[:, :n, None]
+    r = fr.o[:, 1:, None] - O                                 # o_i+1 - o_i
+    com = links.com[:, :, None]
+    rc = com - fr.o[:, 1:, None]
+    rev = robot.revolute[None, :, None, None]
+    qdd_z = qdd[None] * Z                                     # (3, n, k, N)
+    if qd is not None:
+        qd_z = qd[None] * Z
+        spin = np.where(rev, qd_z, 0.0)
+        omega = _cumsum_links(spin)                           # of link i
+        omega_prev = omega - spin
+        alpha = _cumsum_links(np.where(rev, qdd_z + cross3(omega_prev, qd_z), 0.0))
+        step = (cross3(alpha, r) + cross3(omega, cross3(omega, r))
+                + np.where(rev, 0.0, qdd_z + 2.0 * cross3(omega_prev, qd_z)))
+    else:
+        alpha = _cumsum_links(np.where(rev, qdd_z, 0.0))
+        step = cross3(alpha, r) + np.where(rev, 0.0, qdd_z)
+    acc_o = base_acc[:, None] + _cumsum_links(step)          # origin of frame i+1
+    acc_c = acc_o + cross3(alpha, rc)
+    tensor = links.tensor[:, :, :, None]                     # (3, 3, n, 1, N)
+
+    def inertia_times(u):
+        return tensor[:, 0] * u[0] + tensor[:, 1] * u[1] + tensor[:, 2] * u[2]
+
+    moment_c = inertia_times(alpha)
+    if qd is not None:
+        acc_c = acc_c + cross3(omega, cross3(omega, rc))
+        moment_c = moment_c + cross3(omega, inertia_times(omega))
+    force = robot.mass[None, :, None, None] * acc_c
+    f = _cumsum_links(force, reverse=True)
+    moment = (_cumsum_links(cross3(com, force) + moment_c, reverse=True)
+              - cross3(O, f))
+    load = np.where(rev, moment, f)
+    tau = load[0] * Z[0] + load[1] * Z[1] + load[2] * Z[2]
     return tau + robot.actuator_inertia[:, None, None] * qdd
 
 

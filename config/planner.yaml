@@ -1,0 +1,21 @@
+# Parameters of the tpp_ros planning node, with their defaults:
+#   ros2 run tpp_ros planner --ros-args --params-file config/planner.yaml
+# Every one can be changed at run time (ros2 param set /tpp_planner NAME VALUE); a change that
+# would not work (missing robot file, grid_points < 10, sample_period <= 0, ...) is refused
+# with the reason and the old value is kept.
+tpp_planner:
+  ros__parameters:
+    # Robot model YAML: a path, or a file name in the installed share/tpp_ros/config/.
+    robot_model: puma560.yaml
+    # Grid intervals along the path (10..100000): more is more exact and slower.
+    grid_points: 1000
+    # Time between trajectory points, s (>= 0.0001); the last point is at the cycle time.
+    sample_period: 0.01
+    # Fill JointTrajectoryPoint.effort with the planned torques (only for controllers with an
+    # effort command interface: joint_trajectory_controller rejects effort otherwise).
+    publish_effort: false
+    # Robot base frame; when set, control points stamped with another frame are rejected.
+    base_frame: ""
+    # Path planned by the ~/plan service: x0, y0, z0, x1, ... (m, base frame), 2, 4 or 3n+1
+    # points; floats only (write 0.0, not 0). Default: the paper's example (Section 7).
+    control_points: [0.4, -0.4, -0.1, 0.5, -0.05, 0.04, 0.5, 0.2, 0.5, 0.4, 0.4, 0.3]

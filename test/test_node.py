@@ -1,0 +1,523 @@
+"""The planning node in an in-process executor, driven by a test node over the ROS graph.
+
+No launch: one rclpy context (random ROS_DOMAIN_ID, localhost discovery), the PlannerNode and
+a PlannerClient in one SingleThreadedExecutor spun by a background thread. Parameters are
+changed through the node's parameter services, as ``ros2 param set`` does.
+"""
+
+import math
+import os
+from pathlib import Path
+import random
+import threading
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseArray
+import numpy as np
+import pytest
+from rcl_interfaces.msg import ParameterType
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from trajectory_checks import assert_valid_trajectory, times, trajectory_problems
+import yaml
+
+from tpp_ros import conversions, node as node_module, paper
+from tpp_ros.errors import TppError
+from tpp_ros.example_client import PlannerClient
+from tpp_ros.node import PlannerNode
+from tpp_ros.planner import plan_path, PlanOptions
+from tpp_ros.resources import config_path, default_robot_path
+from tpp_ros.robot import load_robot
+
+ROOT = Path(__file__).resolve().parent.parent
+JOINTS = ['joint_1', 'joint_2', 'joint_3']
+GOOD = paper.CONTROL_POINTS
+LINE = paper.CONTROL_POINTS[[0, 3]]
+TIMEOUT = 10.0
+# rclpy's message type support imports lark, which imports the deprecated sre_parse.
+pytestmark = pytest.mark.filterwarnings('ignore:module .sre_:DeprecationWarning')
+
+
+@pytest.fixture(scope='module')
+def ros_context():
+    """Give a fresh rclpy context on a random domain, discovery limited to this machine."""
+    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    os.environ['ROS_DOMAIN_ID'] = str(random.randint(1, 232))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
+class Harness:
+    """The planner, a client and the executor thread that spins both."""
+
+    def __init__(self, context):
+        self.context = context
+        self.planner = PlannerNode(context=context)
+        self.client = PlannerClient(node_name='tpp_test_client', own_executor=False,
+                                    context=context)
+        self.params = AsyncParameterClient(self.client, '/tpp_planner')
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.planner)
+        self.executor.add_node(self.client)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def add_node(self, node):
+        self.executor.add_node(node)
+
+    def set(self, **values):
+        """Set parameters through /tpp_planner/set_parameters; return the SetParametersResults."""
+        assert self.params.wait_for_services(TIMEOUT)
+        future = self.params.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        assert self.client.wait_until(future.done, TIMEOUT)
+        return future.result().results
+
+    def get(self, name):
+        return self.planner.get_parameter(name).value
+
+    def close(self):
+        self.executor.shutdown()
+        self.thread.join(5.0)
+        self.client.destroy_node()
+        self.planner.destroy_node()
+
+
+@pytest.fixture(scope='module')
+def harness(ros_context):
+    h = Harness(ros_context)
+    assert h.client.wait_for_planner(TIMEOUT)
+    yield h
+    h.close()
+
+
+@pytest.fixture
+def ros(harness):
+    """Give the harness, and put every planner parameter back after the test."""
+    names = ['robot_model', 'grid_points', 'sample_period', 'publish_effort', 'base_frame',
+             'control_points']
+    saved = {n: harness.get(n) for n in names}
+    yield harness
+    changed = {n: v for n, v in saved.items() if harness.get(n) != v}
+    if changed:
+        assert all(r.successful for r in harness.set(**changed))
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return load_robot(default_robot_path())
+
+
+def ask(h, points, frame_id=''):
+    reply = h.client.request(points, frame_id, TIMEOUT)
+    assert reply is not None, 'no status within the timeout'
+    return reply
+
+
+def assert_good(h, points=GOOD, **check):
+    """Send a request that must be planned, with a trajectory a controller accepts."""
+    before = len(h.client.trajectories)
+    reply = ask(h, points)
+    assert reply.ok, reply.status.message
+    assert reply.trajectory is not None and reply.cycle_time is not None
+    assert len(h.client.trajectories) == before + 1
+    assert_valid_trajectory(reply.trajectory, expected_joints=JOINTS, **check)
+    return reply
+
+
+def weak_robot_file(tmp_path):
+    data = yaml.safe_load(default_robot_path().read_text())
+    data['joints'][1]['limits']['torque'] = [-5.0, 5.0]
+    path = tmp_path / 'weak.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def malformed_robot_file(tmp_path):
+    data = yaml.safe_load(default_robot_path().read_text())
+    del data['joints'][1]['dh']['a']
+    path = tmp_path / 'malformed.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+# ------------------------------------------------------------------ conversions and the checks
+
+
+def test_trajectory_checks_catch_what_the_controller_rejects(robot):
+    msg = conversions.trajectory_msg(plan_path(robot, GOOD).trajectory)
+    assert trajectory_problems(msg) == []
+
+    def broken(change):
+        m = conversions.trajectory_msg(plan_path(robot, LINE, PlanOptions(
+            grid_points=50)).trajectory, publish_effort=True)
+        change(m)
+        return ' '.join(trajectory_problems(m))
+
+    assert 'effort given' in broken(lambda m: None)
+    assert 'not unique' in broken(lambda m: m.joint_names.__setitem__(1, 'joint_1'))
+    assert 'empty joint names' in broken(lambda m: setattr(m, 'joint_names', []))
+    assert 'no points' in broken(lambda m: setattr(m, 'points', []))
+    assert 'positions for 3 joints' in broken(lambda m: setattr(m.points[2], 'positions',
+                                                                [0.0, 0.0]))
+    assert 'strictly increasing' in broken(lambda m: setattr(
+        m.points[3], 'time_from_start', m.points[2].time_from_start))
+    assert 'not zero' in broken(lambda m: setattr(m.points[-1], 'velocities', [0.0, 1e-3, 0.0]))
+    assert 'header.stamp' in broken(lambda m: setattr(m.header.stamp, 'sec', 5))
+
+
+def test_conversions_read_requests():
+    msg = conversions.pose_array_from_points(GOOD, 'base_link')
+    np.testing.assert_array_equal(conversions.points_from_pose_array(msg, 'base_link'), GOOD)
+    np.testing.assert_array_equal(conversions.points_from_pose_array(msg, '/base_link'), GOOD)
+    np.testing.assert_array_equal(conversions.points_from_pose_array(msg, ''), GOOD)
+    with pytest.raises(TppError, match="frame 'base_link'"):
+        conversions.points_from_pose_array(msg, 'world')
+    with pytest.raises(TppError, match='no poses'):
+        conversions.points_from_pose_array(PoseArray())
+    bad = GOOD.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(TppError, match='control point 2'):
+        conversions.points_from_pose_array(conversions.pose_array_from_points(bad))
+    np.testing.assert_array_equal(conversions.points_from_flat(GOOD.ravel()), GOOD)
+    with pytest.raises(TppError, match='3 numbers per point'):
+        conversions.points_from_flat([1.0, 2.0])
+    with pytest.raises(TppError, match='NaN'):
+        conversions.points_from_flat([1.0, 2.0, math.inf])
+    d = conversions.duration_from_seconds(1.9999999996)
+    assert (d.sec, d.nanosec) == (2, 0)
+    assert conversions.seconds_from_duration(conversions.duration_from_seconds(0.41)) == 0.41
+
+
+def test_trajectory_message_fields(robot):
+    plan = plan_path(robot, GOOD)
+    msg = conversions.trajectory_msg(plan.trajectory)
+    assert len(msg.points) == len(plan.trajectory.t)
+    assert times(msg)[-1] == pytest.approx(plan.cycle_time, abs=1e-9)
+    assert all(len(p.effort) == 0 for p in msg.points)
+    np.testing.assert_allclose(msg.points[-1].positions, plan.trajectory.q[-1])
+    with_effort = conversions.trajectory_msg(plan.trajectory, publish_effort=True)
+    np.testing.assert_allclose([p.effort for p in with_effort.points], plan.trajectory.tau)
+    # samples closer than 1 ns are merged (the later one kept): times stay strictly increasing
+    tr = plan.trajectory
+    t = tr.t.copy()
+    t[-2] = t[-1] - 1e-12
+
+    class Nearly:
+        joint_names, q, qd, qdd, tau = tr.joint_names, tr.q, tr.qd, tr.qdd, tr.tau
+    Nearly.t = t
+    merged = conversions.trajectory_msg(Nearly)
+    assert len(merged.points) == len(t) - 1
+    assert_valid_trajectory(merged)
+
+
+# ------------------------------------------------------------------------ the node over ROS
+
+
+def test_paper_example_over_ros(ros, robot):
+    reply = assert_good(ros)
+    expected = plan_path(robot, GOOD)
+    values = reply.values
+    assert reply.status.name == '/tpp_planner'
+    assert reply.status.level == DiagnosticStatus.OK
+    for key in conversions.STATUS_KEYS:
+        assert key in values
+    assert float(values['cycle_time']) == reply.cycle_time
+    assert reply.cycle_time == pytest.approx(expected.cycle_time, rel=1e-12)
+    assert float(values['conventional_cycle_time']) == pytest.approx(
+        expected.conventional_cycle_time, rel=1e-12)
+    assert float(values['path_length']) == pytest.approx(expected.path_length, rel=1e-12)
+    assert values['grid_points'] == str(expected.summary()['grid_points'])
+    assert values['grid_points_requested'] == '1000' and float(values['plan_ms']) > 0.0
+    assert values['source'] == 'control_points'
+    traj = reply.trajectory
+    t = times(traj)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(reply.cycle_time, abs=1e-9)
+    np.testing.assert_allclose(np.diff(t)[:-1], 0.01, atol=1e-9)
+    assert len(traj.points) == math.ceil(reply.cycle_time / 0.01 - 1e-9) + 1
+    assert traj.header.stamp.sec == 0 and traj.header.stamp.nanosec == 0
+    assert list(traj.points[-1].velocities) == [0.0, 0.0, 0.0]
+    np.testing.assert_allclose(traj.points[-1].positions, expected.trajectory.q[-1], atol=1e-12)
+    assert f'cycle time {reply.cycle_time:.3f} s' in reply.status.message
+
+
+def test_trigger_service_plans_the_control_points_parameter(ros, robot):
+    before = ros.client.counts()
+    response = ros.client.call_plan(TIMEOUT)
+    assert response.success, response.message
+    reply = ros.client.collect(0.0, before, TIMEOUT)
+    assert reply.ok and reply.values['source'] == '~/plan'
+    assert f'{reply.cycle_time:.6f}' in response.message
+    assert_valid_trajectory(reply.trajectory, expected_joints=JOINTS)
+    assert reply.cycle_time == pytest.approx(plan_path(robot, GOOD).cycle_time, rel=1e-12)
+
+    assert all(r.successful for r in ros.set(control_points=LINE.ravel().tolist()))
+    before = ros.client.counts()
+    response = ros.client.call_plan(TIMEOUT)
+    reply = ros.client.collect(0.0, before, TIMEOUT)
+    assert response.success and reply.ok
+    assert reply.cycle_time == pytest.approx(plan_path(robot, LINE).cycle_time, rel=1e-12)
+
+
+def test_trigger_service_reports_failure_and_node_goes_on(ros):
+    far = [2.0, 0.0, 0.0, 2.5, 0.0, 0.0]
+    assert all(r.successful for r in ros.set(control_points=far))
+    before = ros.client.counts()
+    response = ros.client.call_plan(TIMEOUT)
+    assert not response.success
+    assert 'unreachable' in response.message
+    reply = ros.client.collect(0.0, before, TIMEOUT)
+    assert not reply.ok and reply.values['error_kind'] == 'unreachable'
+    assert len(ros.client.trajectories) == before[0]
+    assert_good(ros)
+
+
+def test_parameters_are_declared_with_descriptions(ros):
+    for name, kind in [('robot_model', ParameterType.PARAMETER_STRING),
+                       ('grid_points', ParameterType.PARAMETER_INTEGER),
+                       ('sample_period', ParameterType.PARAMETER_DOUBLE),
+                       ('publish_effort', ParameterType.PARAMETER_BOOL),
+                       ('base_frame', ParameterType.PARAMETER_STRING),
+                       ('control_points', ParameterType.PARAMETER_DOUBLE_ARRAY)]:
+        descriptor = ros.planner.describe_parameter(name)
+        assert descriptor.type == kind and len(descriptor.description) > 20, name
+    assert Path(ros.get('robot_model')) == default_robot_path()
+
+
+def test_params_file_holds_the_defaults(ros):
+    data = yaml.safe_load((ROOT / 'config' / 'planner.yaml').read_text())
+    params = data['tpp_planner']['ros__parameters']
+    assert set(params) == {'robot_model', 'grid_points', 'sample_period', 'publish_effort',
+                           'base_frame', 'control_points'}
+    assert node_module.resolve_robot_path(params['robot_model']) == config_path('puma560.yaml')
+    for name in ('grid_points', 'sample_period', 'publish_effort', 'base_frame'):
+        assert params[name] == ros.get(name), name
+    assert params['control_points'] == list(ros.get('control_points'))
+
+
+def test_parameter_changes_take_effect_on_the_next_request(ros, robot):
+    assert all(r.successful for r in ros.set(grid_points=200, sample_period=0.05))
+    reply = assert_good(ros)
+    expected = plan_path(robot, GOOD, PlanOptions(grid_points=200, sample_period=0.05))
+    assert reply.values['grid_points_requested'] == '200'
+    assert reply.values['grid_points'] == str(expected.summary()['grid_points'])
+    assert reply.cycle_time == pytest.approx(expected.cycle_time, rel=1e-12)
+    t = times(reply.trajectory)
+    assert len(t) == len(expected.trajectory.t) and t[-1] == pytest.approx(reply.cycle_time)
+    np.testing.assert_allclose(np.diff(t)[:-1], 0.05, atol=1e-9)
+
+    assert all(r.successful for r in ros.set(publish_effort=True))
+    reply = ask(ros, GOOD)
+    assert reply.ok
+    assert_valid_trajectory(reply.trajectory, allow_effort=True)
+    assert all(len(p.effort) == 3 for p in reply.trajectory.points)
+    assert any('effort given' in p for p in trajectory_problems(reply.trajectory))
+
+    assert all(r.successful for r in ros.set(publish_effort=False,
+                                             robot_model='puma560_a3_printed.yaml'))
+    reply = ask(ros, LINE)
+    printed = load_robot(config_path('puma560_a3_printed.yaml'))
+    assert reply.status.hardware_id == printed.name
+    try:
+        expected = plan_path(printed, LINE, PlanOptions(grid_points=200, sample_period=0.05))
+    except TppError as exc:   # the printed a3 = -0.2 m moves the workspace
+        assert not reply.ok and reply.values['error_kind'] == exc.kind
+    else:
+        assert reply.ok and reply.cycle_time == pytest.approx(expected.cycle_time, rel=1e-12)
+
+
+@pytest.mark.parametrize('change, words', [
+    ({'grid_points': 5}, 'grid_points must be in 10..'),
+    ({'grid_points': 10 ** 7}, 'grid_points must be in 10..'),
+    ({'sample_period': 0.0}, 'sample_period must be'),
+    ({'sample_period': -0.01}, 'sample_period must be'),
+    ({'sample_period': math.nan}, 'sample_period must be'),
+    ({'robot_model': '/nonexistent/robot.yaml'}, 'cannot read robot model file'),
+    ({'robot_model': 'MALFORMED'}, "'joints[1].dh.a' is missing"),
+    ({'control_points': [1.0, 2.0]}, '3 numbers per point'),
+    ({'control_points': [0.4, 0.0, 0.0, 0.5, 0.0, 0.0, 0.6, 0.0, 0.0]}, '3 control points'),
+    ({'control_points': [0.4, 0.0, math.nan, 0.5, 0.0, 0.0]}, 'NaN'),
+    ({'control_points': [0.4, 0.0, 0.0, 0.4, 0.0, 0.0]}, 'zero length'),
+    ({'grid_points': 'many'}, 'type'),
+    ({'publish_effort': 1}, 'type'),
+])
+def test_bad_parameter_changes_are_refused_and_old_values_kept(ros, tmp_path, change, words):
+    if change.get('robot_model') == 'MALFORMED':
+        change = {'robot_model': str(malformed_robot_file(tmp_path))}
+    old = {name: ros.get(name) for name in change}
+    (result,) = ros.set(**change)
+    assert not result.successful
+    assert words in result.reason
+    for name, value in old.items():
+        assert ros.get(name) == value
+    reply = assert_good(ros)
+    assert reply.values['grid_points_requested'] == str(ros.get('grid_points'))
+
+
+def test_frame_check(ros):
+    assert_good(ros)   # no base_frame: any frame is accepted
+    assert ask(ros, GOOD, 'world').ok
+    assert all(r.successful for r in ros.set(base_frame='base_link'))
+    reply = ask(ros, GOOD, 'world')
+    assert not reply.ok and "frame 'world'" in reply.status.message
+    assert ask(ros, GOOD, 'base_link').ok
+    assert ask(ros, GOOD, '').ok     # unstamped: taken as the base frame
+
+
+def _pose_array(points):
+    return conversions.pose_array_from_points(points)
+
+
+BAD_REQUESTS = {
+    'nan': (GOOD + np.array([[0, 0, 0], [0, np.nan, 0], [0, 0, 0], [0, 0, 0]]), 'invalid_input',
+            'NaN'),
+    'inf': (GOOD + np.array([[0, 0, 0], [0, 0, 0], [np.inf, 0, 0], [0, 0, 0]]), 'invalid_input',
+            'infinite'),
+    'three_points': (GOOD[:3], 'invalid_input', '3 control points'),
+    'five_points': (np.vstack([GOOD, GOOD[-1:] + 0.01]), 'invalid_input', '5 control points'),
+    'empty': (np.zeros((0, 3)), 'invalid_input', 'no poses'),
+    'unreachable': ([[0.9, 0.0, 0.0], [0.95, 0.0, 0.0]], 'unreachable', 'outside the workspace'),
+    'joint_limit': ([[0.1, 0.15, 0.0], [0.1, 0.15, 0.1]], 'joint_limit', 'joint leaves its'),
+    'degenerate': ([[0.4, 0.0, 0.1]] * 4, 'degenerate_path', 'coincide'),
+}
+
+
+@pytest.mark.parametrize('case', sorted(BAD_REQUESTS))
+def test_bad_request_gets_error_status_and_next_request_works(ros, case):
+    points, kind, words = BAD_REQUESTS[case]
+    before = ros.client.counts()
+    sent = ros.client.send_message(_pose_array(points))
+    reply = ros.client.collect(sent, before, TIMEOUT)
+    assert reply is not None and not reply.ok
+    assert reply.status.level == DiagnosticStatus.ERROR
+    assert reply.values['error_kind'] == kind
+    assert words in reply.status.message and 'rejected' in reply.status.message
+    for key in conversions.STATUS_KEYS:
+        assert key in reply.values
+    assert reply.trajectory is None
+    assert_good(ros)
+    assert len(ros.client.trajectories) == before[0] + 1   # none for the bad request
+
+
+def test_wrong_frame_request(ros):
+    assert all(r.successful for r in ros.set(base_frame='base_link'))
+    before = ros.client.counts()
+    reply = ask(ros, GOOD, 'camera')
+    assert not reply.ok and reply.values['error_kind'] == 'invalid_input'
+    assert_good(ros)
+    assert len(ros.client.trajectories) == before[0] + 1
+
+
+def test_torque_infeasible_robot(ros, tmp_path):
+    assert all(r.successful for r in ros.set(robot_model=str(weak_robot_file(tmp_path))))
+    reply = ask(ros, GOOD)
+    assert not reply.ok and reply.values['error_kind'] == 'torque_infeasible'
+    assert reply.values['joint'] == 'joint_2'
+    assert 'holding the arm at rest' in reply.status.message
+    assert all(r.successful for r in ros.set(robot_model=''))
+    assert_good(ros)
+
+
+def test_burst_of_requests_is_queued_none_dropped(ros):
+    """Requests sent back to back while the first is planned: every one answered, in order."""
+    far = [[0.9, 0.0, 0.0], [0.95, 0.0, 0.0]]
+    batch = [GOOD if k % 3 else (far if k % 2 else LINE) for k in range(30)]
+    before = ros.client.counts()
+    for points in batch:
+        ros.client.send(points)
+    assert ros.client.wait_until(lambda: len(ros.client.statuses) >= before[2] + len(batch),
+                                 30.0)
+    statuses = [s for _, s in ros.client.statuses[before[2]:]]
+    numbers = [int(conversions.status_values(s)['request']) for s in statuses]
+    assert numbers == list(range(numbers[0], numbers[0] + len(batch)))
+    expected_ok = [points is not far for points in batch]
+    assert [conversions.status_is_ok(s) for s in statuses] == expected_ok
+    good = sum(expected_ok)
+    assert ros.client.wait_until(lambda: len(ros.client.trajectories) >= before[0] + good,
+                                 TIMEOUT)
+    assert len(ros.client.trajectories) == before[0] + good
+    for _, msg in ros.client.trajectories[before[0]:]:
+        assert_valid_trajectory(msg, expected_joints=JOINTS)
+
+
+def test_requests_beyond_the_queue_depth_are_refused_with_a_status(harness, monkeypatch):
+    """With a 2-deep queue and the worker held, the 4th.. requests are refused, not lost."""
+    gate, entered = threading.Event(), threading.Event()
+    real_plan = node_module.plan_path
+
+    def held_plan(*args, **kwargs):
+        entered.set()
+        assert gate.wait(TIMEOUT)
+        return real_plan(*args, **kwargs)
+
+    monkeypatch.setattr(node_module, 'plan_path', held_plan)
+    small = PlannerNode(queue_depth=2, namespace='/small', context=harness.context)
+    client = PlannerClient(planner='/small/tpp_planner', node_name='tpp_small_client',
+                           own_executor=False, namespace='/small', context=harness.context)
+    harness.add_node(small)
+    harness.add_node(client)
+    try:
+        assert client.wait_for_planner(TIMEOUT)
+        client.send(GOOD)
+        assert entered.wait(TIMEOUT)         # request 1 is being planned
+        for _ in range(5):
+            client.send(GOOD)                # 2 and 3 wait; 4, 5, 6 find the queue full
+        assert client.wait_until(lambda: len(client.statuses) >= 3, TIMEOUT)
+        refused = [s for _, s in client.statuses]
+        assert all(not conversions.status_is_ok(s) for s in refused)
+        assert all('2 requests are already waiting' in s.message for s in refused)
+        assert [int(conversions.status_values(s)['request']) for s in refused] == [4, 5, 6]
+        gate.set()
+        assert client.wait_until(lambda: len(client.statuses) >= 6, TIMEOUT)
+        planned = [s for _, s in client.statuses[3:]]
+        assert all(conversions.status_is_ok(s) for s in planned)
+        assert [int(conversions.status_values(s)['request']) for s in planned] == [1, 2, 3]
+        assert client.wait_until(lambda: len(client.trajectories) >= 3, TIMEOUT)
+        assert len(client.trajectories) == 3
+    finally:
+        gate.set()
+        harness.executor.remove_node(client)
+        harness.executor.remove_node(small)
+        client.destroy_node()
+        small.destroy_node()
+
+
+def test_service_call_waits_while_topic_requests_go_on(ros):
+    """A ~/plan call made while topic requests wait is queued with them and answered."""
+    before = ros.client.counts()
+    for _ in range(3):
+        ros.client.send(GOOD)
+    response = ros.client.call_plan(TIMEOUT)
+    assert response.success
+    assert ros.client.wait_until(lambda: len(ros.client.statuses) >= before[2] + 4, TIMEOUT)
+    sources = [conversions.status_values(s)['source']
+               for _, s in ros.client.statuses[before[2]:]]
+    assert sorted(sources) == ['control_points'] * 3 + ['~/plan']
+
+
+@pytest.mark.parametrize('override, words', [
+    ('MALFORMED', "key 'joints[1].dh.a' is missing"),
+    ('/nonexistent/robot.yaml', 'cannot read robot model file'),
+])
+def test_bad_robot_model_at_start_up_names_the_problem(ros_context, tmp_path, override, words):
+    value = str(malformed_robot_file(tmp_path)) if override == 'MALFORMED' else override
+    with pytest.raises(TppError, match=words.replace('[', r'\[').replace(']', r'\]')) as info:
+        PlannerNode(namespace='/startup', context=ros_context,
+                    parameter_overrides=[Parameter('robot_model', value=value)])
+    assert info.value.kind == 'robot_model'
+
+
+def test_bad_grid_at_start_up(ros_context):
+    with pytest.raises(TppError, match='grid_points must be in'):
+        PlannerNode(namespace='/startup2', context=ros_context,
+                    parameter_overrides=[Parameter('grid_points', value=3)])
