@@ -21,8 +21,13 @@ $(VENV)/.installed: $(VENV)/.deps $(SOURCES)
 	$(BIN)/pip install -q --no-deps --no-build-isolation --force-reinstall .
 	touch $@
 
+# The main job: the paper's example planned from the command line (ours beside the paper's
+# figures), then the ROS 2 node started, sent the same control points by the example client,
+# and stopped.
 example: $(VENV)/.installed
 	$(BIN)/tpp-plan
+	@echo
+	$(BIN)/python -m tpp_ros.demo
 
 test: $(VENV)/.installed
 	$(BIN)/python -m pytest -q test
@@ -32,6 +37,7 @@ lint: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_plan.py
+	$(BIN)/python benchmarks/bench_latency.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

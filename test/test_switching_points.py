@@ -62,8 +62,8 @@ def test_zero_inertia_point_on_the_line(line_plan):
 
 def test_switching_points_are_grid_independent(curve_plan):
     """Refining the grid moves the switching points by less than the coarse spacing."""
-    fine = plan_path(curve_plan.robot, paper.CONTROL_POINTS, PlanOptions(grid_points=4000,
-                                                                          conventional=False))
+    options = PlanOptions(grid_points=4000, conventional=False)
+    fine = plan_path(curve_plan.robot, paper.CONTROL_POINTS, options)
     coarse = [(p.kind, p.s) for p in curve_plan.profile.switching_points]
     fine_points = [(p.kind, p.s) for p in fine.profile.switching_points]
     assert [k for k, _ in coarse] == [k for k, _ in fine_points]

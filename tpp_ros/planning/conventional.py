@@ -47,44 +47,66 @@ class TrapezoidProfile:
                                   2.0 * a * (L - s)]).clip(min=0.0)
 
 
-def _ok(rows: ConstraintRows, u, x):
-    """Rows satisfied at each node for accelerations u (A, K+1) and x (A, K+1)."""
-    tau = rows.c[None] * u[..., None] + rows.b[None] * x[..., None] + rows.g[None]
-    slack = 1e-12
-    rows_ok = ((tau <= rows.hi + slack) & (tau >= rows.lo - slack)).all(axis=-1)
-    return rows_ok & (x <= rows.x_cap * (1.0 + 1e-12))
+def _largest_a(coef, g, lo, hi):
+    """Largest a >= 0 with lo <= a coef + g <= hi, per node and row (inf: no bound)."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        bound = np.where(coef > 0.0, (hi - g) / coef,
+                         np.where(coef < 0.0, (lo - g) / coef, np.inf))
+    return np.maximum(bound, 0.0).min(axis=1)
 
 
-def _best_s1(rows: ConstraintRows, a: np.ndarray) -> np.ndarray:
-    """Largest admissible s1 for each acceleration in ``a`` (0 where none)."""
-    s = rows.s
-    L = s[-1] - s[0]
-    r = s - s[0]
-    A = a[:, None]
-    acc_ok = _ok(rows, np.broadcast_to(A, (len(a), len(s))), 2.0 * A * r)
-    dec_ok = _ok(rows, np.broadcast_to(-A, (len(a), len(s))), 2.0 * A * (L - r))
-    # Every node of the acceleration phase [0, s1] must pass: s1 <= last node before the
-    # first failure (and likewise for the deceleration phase from the end).
-    first_bad = np.argmin(acc_ok, axis=1)
-    acc_limit = np.where(acc_ok.all(axis=1), L, np.where(first_bad > 0, r[first_bad - 1], 0.0))
-    last_bad = len(r) - 1 - np.argmin(dec_ok[:, ::-1], axis=1)
-    after_bad = r[np.minimum(last_bad + 1, len(r) - 1)]
-    dec_limit = np.where(dec_ok.all(axis=1), L,
-                         np.where(last_bad < len(r) - 1, L - after_bad, 0.0))
-    s1_max = np.minimum.reduce([acc_limit, dec_limit, np.full(len(a), 0.5 * L)])
-    # Cruise at x = 2 a s1 must hold on nodes with min(r, L - r) > s1.
-    cruise_cap = _cruise_cap(rows)
-    dist = np.minimum(r, L - r)
-    order = np.argsort(-dist)
-    d_sorted = dist[order]
-    phi = np.minimum.accumulate(cruise_cap[order])          # min cap over nodes with d >= d_i
-    # Segment i: s1 in [d_sorted[i+1], d_sorted[i]) sees the cap phi[i] (nodes 0..i).
-    seg_hi = d_sorted
-    seg_lo = np.concatenate((d_sorted[1:], [0.0]))
-    cand = np.minimum(np.minimum(seg_hi[None], phi[None] / (2.0 * A)), s1_max[:, None])
-    feasible = cand >= seg_lo[None]
-    best = np.where(feasible, cand, 0.0).max(axis=1)
-    return np.where(s1_max > 0.0, np.maximum(best, 0.0), 0.0)
+class _Trapezoids:
+    """Everything about the trapezoids on one set of rows that does not depend on a.
+
+    In the acceleration phase node k has u = a and x = 2 a r_k, so each row is linear in a and
+    node k admits a <= A_k; the phase [0, s1] is admissible for a exactly when a <= the
+    prefix minimum of A up to s1. Likewise from the end for the deceleration phase.
+    """
+
+    def __init__(self, rows: ConstraintRows):
+        s = rows.s
+        self.r = r = s - s[0]
+        self.L = L = float(r[-1])
+        lo, hi = rows.lo, rows.hi
+        with np.errstate(divide='ignore', invalid='ignore'):
+            cap_acc = np.where(r > 0.0, rows.x_cap / (2.0 * r), np.inf)
+            cap_dec = np.where(L - r > 0.0, rows.x_cap / (2.0 * (L - r)), np.inf)
+        acc = np.minimum(_largest_a(rows.c + 2.0 * rows.b * r[:, None], rows.g, lo, hi),
+                         cap_acc)
+        dec = np.minimum(_largest_a(-rows.c + 2.0 * rows.b * (L - r)[:, None], rows.g, lo,
+                                    hi), cap_dec)
+        self.acc_prefix = np.minimum.accumulate(acc)                  # non-increasing
+        self.dec_suffix = np.minimum.accumulate(dec[::-1])[::-1]      # non-decreasing
+        # Cruise at x = v^2 must hold on the nodes with min(r, L - r) > s1.
+        dist = np.minimum(r, L - r)
+        order = np.argsort(-dist)
+        self.d_sorted = dist[order]
+        self.phi = np.minimum.accumulate(_cruise_cap(rows)[order])  # min cap, d >= d_i
+        self.seg_lo = np.concatenate((self.d_sorted[1:], [0.0]))
+
+    def s1(self, a: np.ndarray) -> np.ndarray:
+        """Largest admissible s1 for each acceleration in ``a`` (0 where none)."""
+        r, L = self.r, self.L
+        first_bad = np.searchsorted(-self.acc_prefix, -a, side='right')
+        acc_limit = np.where(first_bad >= len(r), L, r[np.maximum(first_bad - 1, 0)])
+        acc_limit = np.where(first_bad == 0, 0.0, acc_limit)
+        n_bad = np.searchsorted(self.dec_suffix, a, side='left')       # nodes 0..n_bad-1 fail
+        dec_limit = np.where(n_bad == 0, L, L - r[np.minimum(n_bad, len(r) - 1)])
+        dec_limit = np.where(n_bad >= len(r), 0.0, dec_limit)
+        s1_max = np.minimum(np.minimum(acc_limit, dec_limit), 0.5 * L)
+        # Segment i: s1 in [d_sorted[i+1], d_sorted[i]) sees the cruise cap phi[i].
+        cand = np.minimum(np.minimum(self.d_sorted[None], self.phi[None] / (2.0 * a[:, None])),
+                          s1_max[:, None])
+        best = np.where(cand >= self.seg_lo[None], cand, 0.0).max(axis=1)
+        return np.where(s1_max > 0.0, np.maximum(best, 0.0), 0.0)
+
+    def time(self, a):
+        """Return the cycle time (L + 2 s1) / v for each acceleration a (inf if none) and s1."""
+        a = np.atleast_1d(np.asarray(a, dtype=float))
+        s1 = self.s1(a)
+        v = np.sqrt(2.0 * a * s1)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            return np.where(s1 > 0.0, (self.L + 2.0 * s1) / v, np.inf), s1
 
 
 def _cruise_cap(rows: ConstraintRows) -> np.ndarray:
@@ -95,14 +117,6 @@ def _cruise_cap(rows: ConstraintRows) -> np.ndarray:
     return np.minimum(up.min(axis=1), rows.x_cap)
 
 
-def _time(rows, a):
-    s1 = _best_s1(rows, np.atleast_1d(a))
-    L = rows.s[-1] - rows.s[0]
-    v = np.sqrt(2.0 * np.atleast_1d(a) * s1)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        return np.where(s1 > 0.0, (L + 2.0 * s1) / v, np.inf), s1
-
-
 def fastest_trapezoid(rows: ConstraintRows) -> TrapezoidProfile:
     """Return the fastest admissible trapezoidal path-speed profile (see module docstring)."""
     # Upper bound on a: the start (x = 0) must admit s_ddot = a, the end s_ddot = -a.
@@ -110,19 +124,20 @@ def fastest_trapezoid(rows: ConstraintRows) -> TrapezoidProfile:
     if not a_max > 0.0:
         raise TppError('torque_infeasible', 'no constant acceleration can start the motion',
                        s=rows.s[0])
+    problem = _Trapezoids(rows)
     grid = a_max * np.logspace(-4, 0, 81)
-    times, _ = _time(rows, grid)
+    times, _ = problem.time(grid)
     i = int(np.argmin(times))
     if not np.isfinite(times[i]):
         raise TppError('torque_infeasible', 'no admissible trapezoidal profile')
     lo = np.log(grid[max(i - 1, 0)])
     hi = np.log(grid[min(i + 1, len(grid) - 1)])
-    res = minimize_scalar(lambda la: float(_time(rows, np.exp(la))[0][0]), bounds=(lo, hi),
+    res = minimize_scalar(lambda la: float(problem.time(np.exp(la))[0][0]), bounds=(lo, hi),
                           method='bounded', options={'xatol': 1e-10})
     best_a = float(np.exp(res.x)) if res.fun < times[i] else float(grid[i])
-    t, s1 = _time(rows, best_a)
+    _, s1 = problem.time(best_a)
     return TrapezoidProfile(acceleration=best_a, speed=float(np.sqrt(2.0 * best_a * s1[0])),
-                            s1=float(s1[0]), length=float(rows.s[-1] - rows.s[0]))
+                            s1=float(s1[0]), length=problem.L)
 
 
 def _start_acceleration_bound(rows: ConstraintRows) -> float:

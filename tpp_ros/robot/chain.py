@@ -172,7 +172,7 @@ def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
 
 
 def _cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:
-    """Cumulative sum over the link axis (axis 1) of (3, n, ...) arrays, optionally from the tip."""
+    """Cumulative sum over the link axis (axis 1) of (3, n, ...) arrays (from the tip: reverse)."""
     out = np.empty_like(x)
     order = range(x.shape[1] - 1, -1, -1) if reverse else range(x.shape[1])
     acc = None
@@ -197,10 +197,9 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     moment about o_i is sum_{l>=i} (c_l x F_l + N_l) - o_i x f_i.
     """
     n = robot.dof
-    k, N = qdd.shape[1], qdd.shape[2]
     Z = fr.z[:, :n, None]                                     # (3, n, 1, N) joint axes
-    O = fr.o[:, :n, None]
-    r = fr.o[:, 1:, None] - O                                 # o_i+1 - o_i
+    origin = fr.o[:, :n, None]
+    r = fr.o[:, 1:, None] - origin                            # o_i+1 - o_i
     com = links.com[:, :, None]
     rc = com - fr.o[:, 1:, None]
     rev = robot.revolute[None, :, None, None]
@@ -230,7 +229,7 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     force = robot.mass[None, :, None, None] * acc_c
     f = _cumsum_links(force, reverse=True)
     moment = (_cumsum_links(cross3(com, force) + moment_c, reverse=True)
-              - cross3(O, f))
+              - cross3(origin, f))
     load = np.where(rev, moment, f)
     tau = load[0] * Z[0] + load[1] * Z[1] + load[2] * Z[2]
     return tau + robot.actuator_inertia[:, None, None] * qdd
