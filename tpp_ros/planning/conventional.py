@@ -100,7 +100,7 @@ class _Trapezoids:
         best = np.where(cand >= self.seg_lo[None], cand, 0.0).max(axis=1)
         return np.where(s1_max > 0.0, np.maximum(best, 0.0), 0.0)
 
-    def time(self, a):
+    def cycle_time(self, a):
         """Return the cycle time (L + 2 s1) / v for each acceleration a (inf if none) and s1."""
         a = np.atleast_1d(np.asarray(a, dtype=float))
         s1 = self.s1(a)
@@ -126,16 +126,16 @@ def fastest_trapezoid(rows: ConstraintRows) -> TrapezoidProfile:
                        s=rows.s[0])
     problem = _Trapezoids(rows)
     grid = a_max * np.logspace(-4, 0, 81)
-    times, _ = problem.time(grid)
+    times, _ = problem.cycle_time(grid)
     i = int(np.argmin(times))
     if not np.isfinite(times[i]):
         raise TppError('torque_infeasible', 'no admissible trapezoidal profile')
     lo = np.log(grid[max(i - 1, 0)])
     hi = np.log(grid[min(i + 1, len(grid) - 1)])
-    res = minimize_scalar(lambda la: float(problem.time(np.exp(la))[0][0]), bounds=(lo, hi),
+    res = minimize_scalar(lambda la: float(problem.cycle_time(np.exp(la))[0][0]), bounds=(lo, hi),
                           method='bounded', options={'xatol': 1e-10})
     best_a = float(np.exp(res.x)) if res.fun < times[i] else float(grid[i])
-    _, s1 = problem.time(best_a)
+    _, s1 = problem.cycle_time(best_a)
     return TrapezoidProfile(acceleration=best_a, speed=float(np.sqrt(2.0 * best_a * s1[0])),
                             s1=float(s1[0]), length=problem.L)
 
