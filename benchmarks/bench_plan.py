@@ -3,10 +3,12 @@
     .venv/bin/python benchmarks/bench_plan.py [--repeat 30]
 
 A full plan is path + IK/kinematics + reduced dynamics + maximum-velocity curve and
-integration + sampling at 10 ms (the conventional trapezoid is timed separately, it is only
-for comparison). Medians over repeated runs in one process. For scale, the same process also
-times the independent LP reference solver (test/reference_solver.py, scipy HiGHS) on the same
-constraint rows: the ratio says how much faster the planner is than solving the LP.
+integration (+ the grid refinement the accuracy check asks for, if any) + sampling at 10 ms
+(the conventional trapezoid is timed separately, it is only for comparison). "nodes" is the
+grid actually used after refinement. Medians (and the best) over repeated runs in one
+process. For scale, the same process also times the independent LP reference solver
+(test/reference_solver.py, scipy HiGHS) on the same constraint rows: the ratio says how much
+faster the planner is than solving the LP, whatever the machine's load.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from tpp_ros.planning.conventional import conventional_profile  # noqa: E402
 from tpp_ros.resources import default_robot_path  # noqa: E402
 from tpp_ros.robot.model import load_robot  # noqa: E402
 
-STAGES = ('path', 'kinematics', 'dynamics', 'phase_plane', 'sampling')
+STAGES = ('path', 'kinematics', 'dynamics', 'phase_plane', 'refinement', 'sampling')
 
 
 def _cpu() -> str:
@@ -54,8 +56,9 @@ def time_plans(robot, grid, repeat):
         plan = plan_path(robot, paper.CONTROL_POINTS, options)
         totals.append((time.perf_counter() - start) * 1e3)
         for k in STAGES:
-            stages[k].append(plan.timings[k])
-    return plan, float(np.median(totals)), {k: float(np.median(v)) for k, v in stages.items()}
+            stages[k].append(plan.timings.get(k, 0.0))
+    return (plan, float(np.median(totals)), float(np.min(totals)),
+            {k: float(np.median(v)) for k, v in stages.items()})
 
 
 def time_reference(plan, repeat):
@@ -88,17 +91,18 @@ def main(argv=None) -> int:
     print(f'machine: {_cpu()}, {platform.python_implementation()} {platform.python_version()}, '
           f'numpy {np.__version__}, scipy {scipy.__version__}')
     print("problem: the paper's Bezier, PUMA 560 (3R), torque limits only\n")
-    head = (f'{"N":>6} {"plan ms":>8} ' + ' '.join(f'{k:>11}' for k in STAGES)
+    head = (f'{"N":>6} {"nodes":>6} {"plan ms":>8} {"min ms":>7} '
+            + ' '.join(f'{k[:10]:>10}' for k in STAGES)
             + f' {"us/node":>8} {"LP ms":>8} {"LP/plan":>8} {"T plan s":>10} {"T LP s":>10}')
     print(head)
-    base = None
     for grid in args.grids:
         reps = max(3, args.repeat if grid <= 2000 else args.repeat // 5)
-        plan, total, stages = time_plans(robot, grid, reps)
+        plan, total, best, stages = time_plans(robot, grid, reps)
         lp_ms, lp_t = time_reference(plan, 1 if grid > 2000 else 3)
-        per_node = total * 1e3 / grid
-        base = base or per_node
-        print(f'{grid:>6} {total:8.2f} ' + ' '.join(f'{stages[k]:11.2f}' for k in STAGES)
+        nodes = len(plan.rows.s)
+        per_node = total * 1e3 / nodes
+        print(f'{grid:>6} {nodes:>6} {total:8.2f} {best:7.2f} '
+              + ' '.join(f'{stages[k]:10.2f}' for k in STAGES)
               + f' {per_node:8.2f} {lp_ms:8.1f} {lp_ms / total:8.1f} {plan.cycle_time:10.6f}'
               f' {lp_t:10.6f}')
     start = time.perf_counter()
