@@ -280,6 +280,12 @@ def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
         h = int(np.argmin(vals))
         W = min(K - k, _WINDOW)
         ah, bh = a[h, k:k + W], b[h, k:k + W]
+        # The cumulative product is only well conditioned for steps near the identity (they
+        # leave it near zero-inertia points): the stretch ends before the first that is not.
+        unsuited = ~((ah > 0.25) & (ah < 4.0))
+        if unsuited.any():
+            W = max(int(np.argmax(unsuited)), 1)
+            ah, bh = ah[:W], bh[:W]
         if not np.isfinite(vals[h]):
             seq = np.array([np.inf])
             W = 1
