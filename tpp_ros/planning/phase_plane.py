@@ -43,7 +43,7 @@ On a grid whose half-planes keep their signs (always, away from zero-inertia poi
 ds is small) the result is the componentwise largest admissible profile, hence the one of
 least time: the discrete form of the paper's optimality argument.
 
-The integrations run stretch-wise: while the same half-plane is binding, the recursion
+The two integrations run stretch-wise: while the same half-plane is binding, the recursion
 x_k+1 = a_k x_k + b_k is linear and is solved for a whole stretch with cumulative products
 (the discrete form of the paper's integrating factor, Eq. 22).
 """
@@ -255,23 +255,22 @@ def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:
 # Integration
 
 
-def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
-    """Integrate x_k+1 = min_h(a[k, h] x_k + b[k, h]) from node k0, x0, forward in index.
+def _sweep(a, b, cap, x0):
+    """Integrate x_k+1 = min(min_h(a[h, k] x_k + b[h, k]), cap[k+1]) from x_0 = x0 to the end.
 
-    Stops when x exceeds ``cap`` (the curve is hit; with ``clip`` it is clipped to it and goes
-    on), or reaches ``stop`` (it met another curve). Returns (first node, values, reason).
+    The steps are maximum acceleration (forward arrays) or maximum deceleration (the backward
+    arrays, reversed); where the step would cross ``cap`` the result follows the cap. Returns
+    the values at every node.
     """
     K = a.shape[1]
     out = [np.array([x0])]
-    k, x = k0, x0
-    atol = 1e-12 * (1.0 + x0)
-    if clip:
-        # Nodes from which the curve itself can be followed to the next node.
-        finite_cap = np.minimum(cap, _X_HUGE)
-        ride = _step(a, b, finite_cap[:-1]) >= finite_cap[1:] * (1.0 - 1e-12)
-        leave = np.flatnonzero(~ride)
+    k, x = 0, x0
+    finite_cap = np.minimum(cap, _X_HUGE)
+    # Nodes from which the cap itself can be followed to the next node, and the others.
+    ride = _step(a, b, finite_cap[:-1]) >= finite_cap[1:] * (1.0 - 1e-12)
+    leave = np.flatnonzero(~ride)
     while k < K:
-        if clip and x >= cap[k] * (1.0 - 1e-12) and ride[k]:
+        if x >= cap[k] * (1.0 - 1e-12) and ride[k]:
             j = leave[np.searchsorted(leave, k)] if leave.size and leave[-1] >= k else K
             out.append(cap[k + 1:j + 1])
             k, x = j, float(cap[j])
@@ -281,17 +280,18 @@ def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
         W = min(K - k, _WINDOW)
         ah, bh = a[h, k:k + W], b[h, k:k + W]
         # The cumulative product is only well conditioned for steps near the identity (they
-        # leave it near zero-inertia points): the stretch ends before the first that is not.
-        unsuited = ~((ah > 0.25) & (ah < 4.0))
+        # leave it near zero-inertia points): a stretch ends before the first that is not.
+        unsuited = ~((ah > 0.25) & (ah < 4.0) & np.isfinite(bh))
         if unsuited.any():
-            W = max(int(np.argmax(unsuited)), 1)
-            ah, bh = ah[:W], bh[:W]
-        if not np.isfinite(vals[h]):
-            seq = np.array([np.inf])
+            W = int(np.argmax(unsuited))
+        if W == 0:
+            seq = np.array([vals[h]])
             W = 1
-        elif np.all((ah > 0.25) & (ah < 4.0)):
+        else:
+            ah, bh = ah[:W], bh[:W]
             Pc = np.cumprod(ah)
             seq = Pc * (x + np.cumsum(bh / Pc))
+            # Keep the stretch while the same half-plane stays the binding one.
             prev = np.concatenate(([x], seq[:-1]))
             true = (a[:, k:k + W] * prev + b[:, k:k + W]).min(axis=0)
             off = true < seq - 1e-12 * (np.abs(true) + 1.0)
@@ -299,64 +299,15 @@ def _sweep(a, b, cap, k0, x0, stop=None, clip=False):
                 i = int(np.argmax(off))
                 seq = np.concatenate((seq[:i], true[i:i + 1]))
                 W = i + 1
-        else:
-            seq = np.array([vals[h]])
-            W = 1
         capw = cap[k + 1:k + 1 + W]
-        above = seq > capw * (1.0 + _REL_TOL) + atol
-        met = (seq >= stop[k + 1:k + 1 + W]) if stop is not None else np.zeros(W, dtype=bool)
-        if above.any() or met.any():
-            i_above = int(np.argmax(above)) if above.any() else W
-            i_met = int(np.argmax(met)) if met.any() else W
-            if i_met <= i_above and i_met < W:
-                out.append(seq[:i_met + 1])
-                return k0, np.concatenate(out), 'met'
-            if not clip:
-                out.append(seq[:i_above])
-                return k0, np.concatenate(out), 'hit'
-            W = i_above + 1
+        above = seq > capw * (1.0 + _REL_TOL) + 1e-12 * (1.0 + x0)
+        if above.any():
+            W = int(np.argmax(above)) + 1
             seq = np.minimum(seq[:W], capw[:W])
         out.append(seq)
         k += W
         x = float(seq[-1])
-    return k0, np.concatenate(out), 'end'
-
-
-class _Sweeper:
-    """Forward and backward integration on the interval polygons."""
-
-    def __init__(self, poly: IntervalPolygons, X: np.ndarray):
-        self.poly = poly
-        self.X = X
-        self.K = len(poly.ds)
-        self._ra = np.ascontiguousarray(poly.bwd_a[:, ::-1])
-        self._rb = np.ascontiguousarray(poly.bwd_b[:, ::-1])
-        self._rX = X[::-1]
-        self.steps = 0
-        self.calls = 0
-
-    def forward(self, k0, x0, cap=None, stop=None, clip=False):
-        """Maximum acceleration from node k0; returns (k_first, values, reason)."""
-        cap = self.X if cap is None else cap
-        k, xs, why = _sweep(self.poly.fwd_a, self.poly.fwd_b, cap, k0, x0, stop, clip)
-        self.steps += len(xs)
-        self.calls += 1
-        return k, xs, why
-
-    def backward(self, k0, x0, cap=None, stop=None, clip=False):
-        """Maximum deceleration backward from node k0; returns (k_first, values, reason)."""
-        cap = self._rX if cap is None else cap[::-1]
-        stop = None if stop is None else stop[::-1]
-        j, xs, why = _sweep(self._ra, self._rb, cap, self.K - k0, x0, stop, clip)
-        self.steps += len(xs)
-        self.calls += 1
-        last = self.K - (j + len(xs) - 1)
-        return last, xs[::-1], why
-
-
-def _apply(env, k, xs):
-    seg = env[k:k + len(xs)]
-    np.minimum(seg, xs, out=seg)
+    return np.concatenate(out)
 
 
 def interval_violation(poly: IntervalPolygons, x: np.ndarray) -> np.ndarray:
@@ -388,14 +339,14 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                            f'the largest admissible {np.sqrt(X[k]):.4g} m/s', s=s[k])
     X[0] = min(X[0], x_start)
     X[-1] = min(X[-1], x_end)
-    sweeper = _Sweeper(poly, X)
-    # Backward integration with maximum deceleration from the end; where it would cross the
-    # maximum-velocity curve it follows the curve and leaves it again at the next switching
-    # point (tangent, discontinuity or zero-inertia point) it reaches going backward.
-    _, controllable, _ = sweeper.backward(K, X[-1], clip=True)
+    # Backward integration with maximum deceleration from the end (on reversed arrays); where
+    # it would cross the maximum-velocity curve it follows the curve and leaves it again at
+    # the next switching point (tangent, discontinuity or zero-inertia point) it reaches.
+    controllable = _sweep(np.ascontiguousarray(poly.bwd_a[:, ::-1]),
+                          np.ascontiguousarray(poly.bwd_b[:, ::-1]), X[::-1], X[-1])[::-1]
     # Forward integration with maximum acceleration, never above that curve: where it meets
     # it, the profile switches from acceleration to deceleration.
-    _, env, _ = sweeper.forward(0, X[0], cap=controllable, clip=True)
+    env = _sweep(poly.fwd_a, poly.fwd_b, controllable, X[0])
     violation = interval_violation(poly, env)
     if violation.max() > _VIOLATION_TOL:
         k = int(np.argmax(violation))
@@ -414,8 +365,7 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     u_left, u_right = end_accelerations(rows, env)
     law = TimeLaw.from_profile(s, env, u_left, u_right)
     points = _classify(poly, rows, env, X, corner_nodes, junction_nodes)
-    stats = {'integrations': sweeper.calls, 'integrated_nodes': sweeper.steps,
-             'max_violation': float(max(violation.max(), 0.0))}
+    stats = {'max_violation': float(max(violation.max(), 0.0))}
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
                              controllable=controllable, switching_points=points, stats=stats)
 
