@@ -6,7 +6,7 @@ SOURCES := $(shell find tpp_ros config scripts -type f -not -name '*.pyc' 2>/dev
            setup.py setup.cfg package.xml
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: example test lint bench clean
+.PHONY: example test lint bench figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -35,9 +35,19 @@ test: $(VENV)/.installed
 lint: $(VENV)/.installed
 	$(BIN)/python -m flake8 tpp_ros test benchmarks setup.py
 
-bench: $(VENV)/.installed
+# Benchmark-only dependencies (toppra, matplotlib), pinned in requirements-bench.txt.
+$(VENV)/.bench-deps: $(VENV)/.deps requirements-bench.txt
+	$(BIN)/pip install -q -r requirements-bench.txt
+	touch $@
+
+bench: $(VENV)/.installed $(VENV)/.bench-deps
 	$(BIN)/python benchmarks/bench_plan.py
+	$(BIN)/python benchmarks/bench_toppra.py
 	$(BIN)/python benchmarks/bench_latency.py
+
+# The paper's example as Figs. 6-10 (docs/figures/, shown in the README).
+figures: $(VENV)/.installed
+	$(BIN)/tpp-plan --plot docs/figures > /dev/null
 
 clean:
 	rm -rf $(VENV) build *.egg-info

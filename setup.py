@@ -25,6 +25,8 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
     ] + wrappers,
     install_requires=['setuptools'],
+    # Figures (tpp-plan --plot, tpp_ros.plotting); keep in step with plotting.MATPLOTLIB_VERSION.
+    extras_require={'plot': ['matplotlib==3.11.2']},
     zip_safe=True,
     maintainer='tpp_ros developers',
     maintainer_email='tpp_ros@example.com',

@@ -13,6 +13,7 @@ def test_report_tables_match_the_code():
     robot = reproduction.cases()[0].robot
     tables = [reproduction.main_table(results),
               reproduction.torque_table(results['default'], robot),
+              reproduction.torque_table(results['default'], robot, 'line_'),
               reproduction.convergence_table(reproduction.convergence(robot))]
     for table in tables:
         for line in table.splitlines():

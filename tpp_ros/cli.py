@@ -48,7 +48,22 @@ def build_parser() -> argparse.ArgumentParser:
                         'm/s (default 0: at rest)')
     parser.add_argument('--json', action='store_true', help='print one JSON object instead '
                         'of a table')
+    parser.add_argument('--plot', metavar='DIR', default=None, help='also write the paper\'s '
+                        'Figs. 6-10 as PNG files into DIR (needs matplotlib: the plot extra); '
+                        'for the paper\'s example, the Bezier and the straight line side by '
+                        'side')
     return parser
+
+
+def write_plots(directory, plans, labels) -> None:
+    """Write Figs. 6-10 of ``plans`` into ``directory``; list the files on stderr.
+
+    Called before anything is printed on stdout, so a missing matplotlib or an unwritable
+    folder fails the command (exit code 2) without a half-done output.
+    """
+    from tpp_ros.plotting import plan_figures, save_figures
+    paths = save_figures(plan_figures(plans, labels), directory)
+    print('figures: ' + ', '.join(str(p) for p in paths), file=sys.stderr)
 
 
 def plan_json(plan, include_trajectory: bool = True) -> dict:
@@ -112,12 +127,19 @@ def main(argv=None) -> int:
                               end_speed=args.end_speed)
         if args.points is not None:
             plan = plan_path(robot, parse_points(args.points), options)
+            if args.plot is not None:
+                write_plots(args.plot, [plan], [''])
             print(json.dumps(plan_json(plan)) if args.json else plan_table(plan))
             return 0
         curve = plan_path(robot, paper.CONTROL_POINTS, options)
         line = plan_path(robot, paper.CONTROL_POINTS[[0, 3]], options)
+        if args.plot is not None:
+            write_plots(args.plot, [curve, line], ['Bezier', 'straight line'])
     except TppError as exc:
         print(f'tpp-plan: {exc}', file=sys.stderr)
+        return 2
+    except (ImportError, OSError) as exc:
+        print(f'tpp-plan: --plot: {exc}', file=sys.stderr)
         return 2
     if args.json:
         out = plan_json(curve)

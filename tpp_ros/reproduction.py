@@ -83,6 +83,8 @@ def figures(robot: RobotModel, grid: int = DEFAULT_GRID_POINTS) -> dict:
         'line_minus_curve': line.cycle_time - curve.cycle_time,
         'torque_min': tau.min(axis=0).tolist(),
         'torque_max': tau.max(axis=0).tolist(),
+        'line_torque_min': line.trajectory.tau.min(axis=0).tolist(),
+        'line_torque_max': line.trajectory.tau.max(axis=0).tolist(),
         'branch': curve.joint_path.branch,
         'switching_points': [(p.kind, p.s) for p in curve.profile.switching_points],
     }
@@ -125,11 +127,15 @@ def main_table(results: dict) -> str:
     return '\n'.join(lines)
 
 
-def torque_table(result: dict, robot: RobotModel) -> str:
-    """Torque ranges of the optimal Bezier motion against the limits (Fig. 10)."""
+def torque_table(result: dict, robot: RobotModel, path: str = '') -> str:
+    """Torque ranges of an optimal motion against the limits (Fig. 10).
+
+    ``path`` is '' for the Bezier or 'line_' for the straight line.
+    """
+    lo, hi = result[f'{path}torque_min'], result[f'{path}torque_max']
     lines = ['| joint | min (N m) | max (N m) | limits (N m) |', '|---|---|---|---|']
     for j, name in enumerate(robot.joint_names):
-        lines.append(f'| {name} | {result["torque_min"][j]:.2f} | {result["torque_max"][j]:.2f}'
+        lines.append(f'| {name} | {lo[j]:.2f} | {hi[j]:.2f}'
                      f' | [{robot.torque_min[j]:.0f}, {robot.torque_max[j]:.0f}] |')
     return '\n'.join(lines)
 
@@ -171,6 +177,8 @@ def main(argv=None) -> int:
         print(f'- `{case.name}`: {case.note}; switching points (m): {sw}')
     print('\n## Torques of the optimal Bezier motion (default reading)\n')
     print(torque_table(results['default'], cases()[0].robot))
+    print('\n## Torques of the optimal straight-line motion (default reading)\n')
+    print(torque_table(results['default'], cases()[0].robot, 'line_'))
     print('\n## Grid convergence (default reading, Bezier)\n')
     print(convergence_table(convergence(cases()[0].robot)))
     return 0

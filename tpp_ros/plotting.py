@@ -1,0 +1,207 @@
+"""The paper's Figs. 6-10 for any plan, as PNG files (matplotlib, the optional ``plot`` extra).
+
+    from tpp_ros.plotting import plan_figures, save_figures
+    figures = plan_figures([curve, line], labels=['Bezier', 'straight line'])
+    save_figures(figures, 'figures/')
+
+One figure per paper figure, one column per plan (so the paper's Bezier and its straight line
+sit side by side):
+
+- ``fig6_joint_angles``: joint angles q(s) along the path (Fig. 6);
+- ``fig7_joint_velocities``: joint velocities dq/dt = q'(s) s_dot(s) along the path (Fig. 7);
+- ``fig8_phase_plane``: the maximum-velocity curve (Eq. 23), the optimal s_dot(s), the
+  conventional trapezoid and the switching points, marked by kind (Fig. 8);
+- ``fig9_end_effector``: end-effector position, speed and path acceleration in time (Fig. 9);
+- ``fig10_torques``: joint torques in time with their limits (Fig. 10).
+
+matplotlib is imported only when a figure is made, and figures are drawn with the Agg canvas
+(no display needed, no pyplot state). The functions return the ``Figure`` objects, so their
+line data can be inspected.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tpp_ros.sampling import evaluate_trajectory
+
+#: The matplotlib release the ``plot`` extra pins (setup.py, requirements-test.txt).
+MATPLOTLIB_VERSION = '3.11.2'
+#: File stem of each figure, in the paper's order.
+FIGURE_NAMES = ('fig6_joint_angles', 'fig7_joint_velocities', 'fig8_phase_plane',
+                'fig9_end_effector', 'fig10_torques')
+#: Marker of each switching-point kind in the phase plane.
+SWITCH_MARKERS = {'accel_to_decel': ('o', 'tab:red'), 'tangent': ('s', 'tab:green'),
+                  'zero_inertia': ('D', 'tab:purple'), 'discontinuity': ('^', 'tab:orange'),
+                  'velocity_limit': ('v', 'tab:brown'), 'corner': ('X', 'k')}
+#: Time samples per plan in the time plots (at least), for smooth curves.
+TIME_SAMPLES = 600
+
+
+def _matplotlib():
+    """Return (Figure, FigureCanvasAgg), or raise ImportError naming the extra."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise ImportError('plotting needs matplotlib: install the plot extra: '
+                          f'pip install matplotlib=={MATPLOTLIB_VERSION} '
+                          "(or pip install 'tpp_ros[plot]')") from None
+    return Figure, FigureCanvasAgg
+
+
+def _new_figure(title, rows, cols, height=3.0):
+    Figure, Canvas = _matplotlib()
+    fig = Figure(figsize=(5.5 * cols, height * rows + 0.6), layout='constrained')
+    Canvas(fig)
+    axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _fine_trajectory(plan):
+    """Return the plan's trajectory on a fine time grid (the published one may be coarse)."""
+    law = plan.profile.time_law
+    n = max(TIME_SAMPLES, int(np.ceil(law.duration / plan.options.sample_period)) + 1)
+    return evaluate_trajectory(plan.joint_path, law, np.linspace(0.0, law.duration, n))
+
+
+def _joint_velocities(plan):
+    """dq/dt on the plan's grid nodes: q'(s) times s_dot(s)."""
+    return plan.grid.dq * np.sqrt(np.maximum(plan.profile.x, 0.0))[:, None]
+
+
+def _label(label):
+    return f'{label}: ' if label else ''
+
+
+def fig_joint_angles(plans, labels):
+    """Fig. 6: joint angles along the path, deg."""
+    fig, axes = _new_figure('Fig. 6: joint angles along the path', 1, len(plans))
+    for ax, plan, label in zip(axes[0], plans, labels):
+        for j, name in enumerate(plan.robot.joint_names):
+            ax.plot(plan.grid.s, np.degrees(plan.grid.q[:, j]), label=name)
+        ax.set_title(f'{_label(label)}{plan.path_length:.3f} m')
+        ax.set_xlabel('path position s (m)')
+        ax.set_ylabel('joint angle q (deg)')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize='small')
+    return fig
+
+
+def fig_joint_velocities(plans, labels):
+    """Fig. 7: joint velocities along the path, deg/s."""
+    fig, axes = _new_figure('Fig. 7: joint angular velocities along the path', 1, len(plans))
+    for ax, plan, label in zip(axes[0], plans, labels):
+        qd = _joint_velocities(plan)
+        for j, name in enumerate(plan.robot.joint_names):
+            ax.plot(plan.grid.s, np.degrees(qd[:, j]), label=name)
+        ax.set_title(f'{_label(label)}optimal motion, T = {plan.cycle_time:.3f} s')
+        ax.set_xlabel('path position s (m)')
+        ax.set_ylabel('joint velocity dq/dt (deg/s)')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize='small')
+    return fig
+
+
+def fig_phase_plane(plans, labels):
+    """Fig. 8: maximum-velocity curve, optimal and conventional s_dot(s), switching points."""
+    fig, axes = _new_figure('Fig. 8: velocity limit curve and optimal velocity along the path',
+                            1, len(plans), height=3.6)
+    for ax, plan, label in zip(axes[0], plans, labels):
+        prof = plan.profile
+        s_dot = np.sqrt(np.maximum(prof.x, 0.0))
+        mvc = np.sqrt(np.maximum(prof.mvc, 0.0))
+        top = 1.5 * float(s_dot.max()) if s_dot.size else 1.0
+        ax.plot(prof.s, np.where(np.isfinite(mvc), mvc, np.nan), color='0.35', lw=1.2,
+                label='maximum-velocity curve (Eq. 23)')
+        ax.plot(prof.s, s_dot, color='tab:blue', lw=2.0,
+                label=f'optimal, T = {plan.cycle_time:.3f} s')
+        if plan.conventional is not None:
+            ax.plot(prof.s, np.sqrt(np.maximum(plan.conventional.x(prof.s), 0.0)),
+                    color='tab:orange', ls='--',
+                    label=f'conventional trapezoid, T = {plan.conventional_cycle_time:.3f} s')
+        for kind in dict.fromkeys(p.kind for p in prof.switching_points):
+            pts = [p for p in prof.switching_points if p.kind == kind]
+            marker, color = SWITCH_MARKERS.get(kind, ('x', 'k'))
+            ax.plot([p.s for p in pts], [s_dot[p.index] for p in pts], ls='none',
+                    marker=marker, color=color, ms=7, mfc='none', mew=1.8,
+                    label=f'switching point: {kind.replace("_", " ")}')
+        ax.set_ylim(0.0, top)
+        ax.set_xlim(prof.s[0], prof.s[-1])
+        ax.set_title(f'{_label(label)}phase plane')
+        ax.set_xlabel('path position s (m)')
+        ax.set_ylabel('path speed ds/dt (m/s)')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='upper center', fontsize='x-small')
+    return fig
+
+
+def fig_end_effector(plans, labels):
+    """Fig. 9: end-effector position, speed and path acceleration in time."""
+    fig, axes = _new_figure('Fig. 9: end-effector position and velocity in time', 3,
+                            len(plans), height=2.4)
+    for col, (plan, label) in enumerate(zip(plans, labels)):
+        tr = _fine_trajectory(plan)
+        ax = axes[0, col]
+        for k, axis in enumerate('xyz'):
+            ax.plot(tr.t, tr.p[:, k], label=axis)
+        ax.set_title(f'{_label(label)}T = {plan.cycle_time:.3f} s')
+        ax.set_ylabel('position (m)')
+        ax.legend(loc='best', fontsize='small')
+        axes[1, col].plot(tr.t, tr.s_dot, color='tab:blue')
+        axes[1, col].set_ylabel('speed ds/dt (m/s)')
+        axes[2, col].plot(tr.t, tr.s_ddot, color='tab:red')
+        axes[2, col].set_ylabel('acceleration (m/s$^2$)')
+        axes[2, col].set_xlabel('time t (s)')
+        for ax in axes[:, col]:
+            ax.grid(True, alpha=0.3)
+            ax.set_xlim(0.0, plan.cycle_time)
+    return fig
+
+
+def fig_torques(plans, labels):
+    """Fig. 10: joint torques in time, with the torque limits."""
+    dof = plans[0].robot.dof
+    fig, axes = _new_figure('Fig. 10: joint torques of the optimal motion', dof, len(plans),
+                            height=2.2)
+    for col, (plan, label) in enumerate(zip(plans, labels)):
+        tr = _fine_trajectory(plan)
+        robot = plan.robot
+        for j, name in enumerate(robot.joint_names):
+            ax = axes[j, col]
+            ax.plot(tr.t, tr.tau[:, j], color='tab:blue', label='torque')
+            for limit in (robot.torque_min[j], robot.torque_max[j]):
+                ax.axhline(limit, color='tab:red', ls='--', lw=1.0)
+            ax.set_ylabel(f'{name} (N m)')
+            ax.set_xlim(0.0, plan.cycle_time)
+            ax.grid(True, alpha=0.3)
+        axes[0, col].set_title(f'{_label(label)}limits dashed')
+        axes[-1, col].set_xlabel('time t (s)')
+    return fig
+
+
+def plan_figures(plans, labels=None) -> dict:
+    """Return {name: Figure} for Figs. 6-10, one column per plan (a Plan or a sequence)."""
+    if not isinstance(plans, (list, tuple)):
+        plans = [plans]
+    labels = list(labels) if labels is not None else [''] * len(plans)
+    if len(labels) != len(plans):
+        raise ValueError('one label per plan')
+    makers = (fig_joint_angles, fig_joint_velocities, fig_phase_plane, fig_end_effector,
+              fig_torques)
+    return {name: make(plans, labels) for name, make in zip(FIGURE_NAMES, makers)}
+
+
+def save_figures(figures: dict, directory, dpi: int = 100) -> list:
+    """Write each figure as ``directory/<name>.png``; return the paths."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figures.items():
+        path = directory / f'{name}.png'
+        fig.savefig(path, dpi=dpi)
+        paths.append(path)
+    return paths
