@@ -19,3 +19,6 @@ tpp_planner:
     # Path planned by the ~/plan service: x0, y0, z0, x1, ... (m, base frame), 2, 4 or 3n+1
     # points; floats only (write 0.0, not 0). Default: the paper's example (Section 7).
     control_points: [0.4, -0.4, -0.1, 0.5, -0.05, 0.04, 0.5, 0.2, 0.5, 0.4, 0.4, 0.3]
+    # Treat a request's inner control points as a starting guess: optimise them for the least
+    # cycle time (end points fixed; about 1-2 s per request) and plan the optimised path.
+    optimize_path: false

@@ -184,3 +184,40 @@ def test_json_of_a_corner_path_is_valid_json(capsys):
     assert code == 0, err
     data = _strict_json(out)
     assert 'corner' in [p['kind'] for p in data['switching_points']]
+
+
+def test_optimize_path_prints_the_points_and_the_three_times(capsys):
+    code, out, err = _run(capsys, ['--optimize-path', '--grid', '300'])
+    assert code == 0, err
+    assert 'optimised control points' in out
+    times = {}
+    for label in ("paper's Bezier (s)", 'straight line (s)', 'optimised path (s)'):
+        line = next(row for row in out.splitlines() if row.startswith(label))
+        times[label] = float(line.split()[-1])
+    assert times['optimised path (s)'] < times["paper's Bezier (s)"] < times['straight line (s)']
+    rows = [row.split() for row in out.splitlines() if re.match(r'\s+r\d\s', row)]
+    assert [r[0] for r in rows] == ['r0', 'r1', 'r2', 'r3']
+    np.testing.assert_allclose([float(v) for v in rows[0][1:]], paper.CONTROL_POINTS[0])
+
+
+def test_optimize_path_json_and_box(capsys):
+    code, out, err = _run(capsys, ['--optimize-path', '--json', '--grid', '200', '--points',
+                                   '0.4,-0.4,-0.1 0.4,0.4,0.3', '--box',
+                                   '0.3,-0.4,-0.1 0.5,0.4,0.3'])
+    assert code == 0, err
+    data = _strict_json(out)
+    design = data['path_design']
+    inner = np.array(design['points'])[1:-1]
+    assert (inner >= [0.3, -0.4, -0.1]).all() and (inner <= [0.5, 0.4, 0.3]).all()
+    assert design['cycle_time'] <= design['start_cycle_time']
+    assert data['cycle_time'] == design['cycle_time']
+    assert design['start_cycle_time'] == pytest.approx(data['straight_line_cycle_time'],
+                                                       rel=1e-9)
+
+
+@pytest.mark.parametrize('argv', [['--box', '0,0,0 1,1,1'],
+                                  ['--optimize-path', '--box', '0,0,0'],
+                                  ['--optimize-path', '--end-speed', '0.1']])
+def test_optimize_path_bad_options_exit_2(capsys, argv):
+    code, _, err = _run(capsys, argv)
+    assert code == 2 and 'tpp-plan: invalid_input' in err

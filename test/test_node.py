@@ -105,7 +105,7 @@ def harness(ros_context):
 def ros(harness):
     """Give the harness, and put every planner parameter back after the test."""
     names = ['robot_model', 'grid_points', 'sample_period', 'publish_effort', 'base_frame',
-             'control_points']
+             'control_points', 'optimize_path']
     saved = {n: harness.get(n) for n in names}
     yield harness
     changed = {n: v for n, v in saved.items() if harness.get(n) != v}
@@ -288,7 +288,8 @@ def test_parameters_are_declared_with_descriptions(ros):
                        ('sample_period', ParameterType.PARAMETER_DOUBLE),
                        ('publish_effort', ParameterType.PARAMETER_BOOL),
                        ('base_frame', ParameterType.PARAMETER_STRING),
-                       ('control_points', ParameterType.PARAMETER_DOUBLE_ARRAY)]:
+                       ('control_points', ParameterType.PARAMETER_DOUBLE_ARRAY),
+                       ('optimize_path', ParameterType.PARAMETER_BOOL)]:
         descriptor = ros.planner.describe_parameter(name)
         assert descriptor.type == kind and len(descriptor.description) > 20, name
     assert Path(ros.get('robot_model')) == default_robot_path()
@@ -298,11 +299,30 @@ def test_params_file_holds_the_defaults(ros):
     data = yaml.safe_load((ROOT / 'config' / 'planner.yaml').read_text())
     params = data['tpp_planner']['ros__parameters']
     assert set(params) == {'robot_model', 'grid_points', 'sample_period', 'publish_effort',
-                           'base_frame', 'control_points'}
+                           'base_frame', 'control_points', 'optimize_path'}
     assert node_module.resolve_robot_path(params['robot_model']) == config_path('puma560.yaml')
-    for name in ('grid_points', 'sample_period', 'publish_effort', 'base_frame'):
+    for name in ('grid_points', 'sample_period', 'publish_effort', 'base_frame',
+                 'optimize_path'):
         assert params[name] == ros.get(name), name
     assert params['control_points'] == list(ros.get('control_points'))
+
+
+def test_optimize_path_reports_the_given_and_the_optimised_cycle_time(ros, robot):
+    assert ros.get('optimize_path') is False
+    given = plan_path(robot, GOOD).cycle_time
+    assert all(r.successful for r in ros.set(optimize_path=True))
+    reply = assert_good(ros)
+    values = reply.values
+    assert float(values['given_cycle_time']) == pytest.approx(given, rel=1e-12)
+    optimised = float(values['optimized_cycle_time'])
+    assert optimised == reply.cycle_time == float(values['cycle_time'])
+    assert optimised <= given
+    points = np.array([[float(v) for v in p.split(',')]
+                       for p in values['optimized_control_points'].split()])
+    assert points.shape == GOOD.shape
+    np.testing.assert_allclose(points[[0, -1]], GOOD[[0, -1]], atol=1e-6)
+    assert 'path optimised' in reply.status.message
+    assert int(values['optimize_evaluations']) > 0
 
 
 def test_parameter_changes_take_effect_on_the_next_request(ros, robot):

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import sys
 
 import numpy as np
 
 from tpp_ros import paper
 from tpp_ros.errors import TppError
+from tpp_ros.path_design import design_table, optimize_control_points, plot_paths_3d
 from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, plan_path, PlanOptions
 from tpp_ros.resources import default_robot_path
 from tpp_ros.robot.model import load_robot
@@ -52,6 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
                         'Figs. 6-10 as PNG files into DIR (needs matplotlib: the plot extra); '
                         'for the paper\'s example, the Bezier and the straight line side by '
                         'side')
+    parser.add_argument('--optimize-path', action='store_true', help='move the inner control '
+                        'points (of --points, default the paper\'s Bezier) to minimise the '
+                        'cycle time; prints them and the time beside the guess and the line')
+    parser.add_argument('--box', default=None, help='with --optimize-path: "x,y,z x,y,z", the '
+                        'lower and upper corners (base frame, m) the control points must stay '
+                        'in')
     return parser
 
 
@@ -64,6 +72,40 @@ def write_plots(directory, plans, labels) -> None:
     from tpp_ros.plotting import plan_figures, save_figures
     paths = save_figures(plan_figures(plans, labels), directory)
     print('figures: ' + ', '.join(str(p) for p in paths), file=sys.stderr)
+
+
+def optimize_main(args, robot, options) -> int:
+    """``--optimize-path``: optimise the inner control points, print (or plot) the result."""
+    if args.start_speed or args.end_speed:
+        raise TppError('invalid_input', '--optimize-path plans from rest to rest: drop '
+                       '--start-speed and --end-speed')
+    guess = paper.CONTROL_POINTS if args.points is None else parse_points(args.points)
+    label = "paper's Bezier" if args.points is None else 'given path'
+    box = None
+    if args.box is not None:
+        box = parse_points(args.box)
+        if len(box) != 2:
+            raise TppError('invalid_input', '--box needs two points: "x,y,z x,y,z"')
+    design = optimize_control_points(robot, guess, box=box, grid_points=options.grid_points,
+                                     branch=options.branch, sample_period=options.sample_period,
+                                     conventional=True)
+    line = plan_path(robot, guess[[0, -1]], options)
+    plans = [design.start_plan, line, design.plan]
+    labels = [label, 'straight line', 'optimised']
+    if args.plot is not None:
+        write_plots(args.plot, plans, labels)
+        target = Path(args.plot) / 'paths_3d.png'
+        plot_paths_3d(plans, labels, path=target)
+        print(f'figure: {target}', file=sys.stderr)
+    if args.json:
+        out = plan_json(design.plan)
+        out['path_design'] = design.summary()
+        out['straight_line_cycle_time'] = line.cycle_time
+        print(json.dumps(out))
+    else:
+        print(design_table(design, line.cycle_time, label))
+        print('\nOptimised path:\n' + plan_table(design.plan))
+    return 0
 
 
 def plan_json(plan, include_trajectory: bool = True) -> dict:
@@ -125,6 +167,10 @@ def main(argv=None) -> int:
         options = PlanOptions(grid_points=args.grid, sample_period=args.sample_period,
                               branch=args.branch, start_speed=args.start_speed,
                               end_speed=args.end_speed)
+        if args.optimize_path:
+            return optimize_main(args, robot, options)
+        if args.box is not None:
+            raise TppError('invalid_input', '--box only applies with --optimize-path')
         if args.points is not None:
             plan = plan_path(robot, parse_points(args.points), options)
             if args.plot is not None:

@@ -24,7 +24,7 @@ import sys
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
@@ -42,6 +42,7 @@ from trajectory_msgs.msg import JointTrajectory
 from tpp_ros import conversions, paper
 from tpp_ros.errors import TppError
 from tpp_ros.path import path_from_points
+from tpp_ros.path_design import design_status_values, optimize_control_points
 from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, MIN_GRID_POINTS, \
     plan_path, PlanOptions
 from tpp_ros.resources import config_path, default_robot_path
@@ -68,6 +69,7 @@ class Settings:
     publish_effort: bool
     base_frame: str
     control_points: np.ndarray
+    optimize_path: bool = False
 
 
 @dataclass
@@ -172,6 +174,10 @@ class PlannerNode(Node):
                                            'Path planned by the ~/plan service: x0, y0, z0, '
                                            'x1, ... in m, base frame; 2, 4 or 3n+1 points '
                                            "(default: the paper's example)."))
+        self.declare_parameter('optimize_path', False, _descriptor(
+            boolean, 'Treat the inner control points of a request as a starting guess only: '
+            'move them to minimise the cycle time (end points fixed, about 1-2 s per request) '
+            'and plan the optimised path; the status reports both cycle times.'))
 
     def _build_settings(self, changes: dict) -> Settings:
         """Return validated settings: the current parameters overlaid with ``changes``."""
@@ -198,7 +204,7 @@ class PlannerNode(Node):
         return Settings(robot=robot, robot_path=str(robot_path), options=options,
                         publish_effort=bool(value('publish_effort')),
                         base_frame=conversions.normalise_frame(value('base_frame')),
-                        control_points=points)
+                        control_points=points, optimize_path=bool(value('optimize_path')))
 
     def _validate_parameters(self, parameters) -> SetParametersResult:
         """Refuse a change that would not work, with the reason; the old values stay."""
@@ -291,8 +297,17 @@ class PlannerNode(Node):
             return False, request.error.describe()
         settings = request.settings
         start = time.perf_counter()
+        design = None
         try:
-            plan = plan_path(settings.robot, request.points, settings.options)
+            if settings.optimize_path:
+                options = settings.options
+                design = optimize_control_points(
+                    settings.robot, request.points, grid_points=options.grid_points,
+                    branch=options.branch, sample_period=options.sample_period,
+                    conventional=True)
+                plan = design.plan
+            else:
+                plan = plan_path(settings.robot, request.points, settings.options)
         except TppError as exc:
             self._publish_error(request, exc, (time.perf_counter() - start) * 1e3)
             return False, exc.describe()
@@ -303,6 +318,12 @@ class PlannerNode(Node):
         status = conversions.ok_status(self.get_fully_qualified_name(), summary, plan_ms,
                                        request.number, request.source, len(msg.points),
                                        settings.options.grid_points)
+        if design is not None:
+            status.message += (f'; path optimised: given path {design.start_cycle_time:.3f} s, '
+                               f'optimised {design.cycle_time:.3f} s '
+                               f'({design.evaluations} evaluations)')
+            status.values.extend(KeyValue(key=k, value=v)
+                                 for k, v in design_status_values(design).items())
         self.get_logger().info(status.message)
         self._trajectory_pub.publish(msg)
         self._cycle_time_pub.publish(conversions.cycle_time_msg(plan.cycle_time))

@@ -1,0 +1,446 @@
+"""Optimal design of the path itself: the inner control points that minimise the cycle time.
+
+Given the end points (the first and last control point, fixed) and a starting guess for the
+inner ones, :func:`optimize_control_points` moves the inner control points of a cubic Bezier
+(or of a composite Bezier of 3n+1 points) so that the time-optimal cycle time along the path
+is least, subject to
+
+- the whole path reachable on one IK branch, away from singularities, inside the joint limits
+  (the planner's own checks: a candidate that fails them is infeasible);
+- the torque limits (and the model's velocity/acceleration limits): the cycle time is that of
+  the time-optimal profile within them;
+- optionally a box in the base frame that the free control points must stay in.
+
+**Objective.** The cycle time of a candidate is the phase-plane optimum on a coarse grid
+(``search_grid`` intervals, without the planner's refinement rounds and without sampling
+the trajectory: about 5 ms), which ranks candidates like the full grid does (the cycle time
+converges as h^2: on the paper's example the 150-interval times of the Bezier, the line and
+the optimum are within 1e-4 relative of the 1000-interval ones, far below the differences
+the search resolves; ``test/test_path_design.py`` checks the ranking). The answer is planned
+again by :func:`tpp_ros.planner.plan_path` on the full grid and its time reported there.
+
+**Method.** The objective is noise-free but not smooth: it has kinks wherever the set of
+saturated joints or the switching structure of the profile changes, and it is undefined
+(infeasible) outside the reachable, in-limits region. Finite-difference gradients across the
+kinks mislead gradient methods, so a derivative-free method is used: COBYQA
+(``scipy.optimize.minimize(method='COBYQA', bounds=...)``, Powell's trust-region method on
+quadratic interpolation models; it honours the box bounds exactly and needs few
+evaluations), started from the guess and from the straight line, with an initial trust
+region of 10 % of the chord and a final one of 0.03 %. The landscape has several local
+minima (on the paper's example, 0.593 s to 0.61 s); the two starts find a deeper one more
+often than either alone. On the paper's example, with the default budget of 240 evaluations
+over the two starts, COBYQA reached 0.5974 s, bounded Nelder-Mead 0.6018 s and Powell
+0.6039 s (``method='Nelder-Mead'`` and ``'Powell'`` are accepted as well); Nelder-Mead with
+400-500 evaluations reached 0.595-0.597 s there, but stalled at 0.76 s on the test case
+``random_zero_inertia`` (start 1.17 s), where COBYQA found 0.31 s. COBYQA costs about 2 ms
+of its own per evaluation, Nelder-Mead nothing. A differential-evolution run of 5500
+evaluations (20 s) found 0.5931 s on the paper's example. The answer is a good
+local optimum, not a certified global one. Infeasible candidates get a finite penalty,
+``start time x (2 + fraction of the path beyond the failure)``, worse than every feasible
+point but graded, so that the search is pulled back towards feasibility instead of seeing a
+wall of inf.
+
+**Parameterisation.** Each free control point k is ``c_k + L z_k``: ``c_k`` its place on the
+chord (evenly spaced from the first to the last point), L the chord length, ``z_k`` three
+dimensionless numbers; z = 0 is the straight line. The box maps to bounds on z. At a smooth
+junction of a composite Bezier (no corner in the starting guess) the outgoing handle is tied
+to the incoming one (collinear through the junction, the guess's length ratio), so the path
+stays smooth and the arm need not stop there; corners of the guess stay free.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from tpp_ros.errors import TppError
+from tpp_ros.joint_path import JointPath
+from tpp_ros.path import path_from_points
+from tpp_ros.planner import DEFAULT_GRID_POINTS, Plan, plan_path, PlanOptions
+from tpp_ros.planning.constraints import build_constraints
+from tpp_ros.planning.phase_plane import time_optimal_profile
+from tpp_ros.robot.model import RobotModel
+from tpp_ros.robot.reduced_dynamics import reduced_dynamics
+
+#: Grid intervals of the objective during the search.
+DEFAULT_SEARCH_GRID = 150
+#: Objective evaluations allowed in the search (about 5 ms each on the paper's example).
+DEFAULT_MAX_EVALUATIONS = 240
+#: Methods accepted by :func:`optimize_control_points`.
+METHODS = ('Nelder-Mead', 'Powell', 'COBYQA')
+#: Initial simplex / step size, as a fraction of the chord length.
+INITIAL_STEP = 0.1
+#: Convergence tolerance on the control points, as a fraction of the chord length.
+POINT_TOL = 3e-4
+#: Convergence tolerance on the cycle time, s.
+TIME_TOL = 1e-5
+#: A full-grid time must beat the guess by this fraction to count as faster (the full grid's
+#: own discretisation error is about 2e-6): a flat valley does not move the answer.
+MIN_IMPROVEMENT = 1e-5
+
+
+@dataclass(frozen=True)
+class PathDesign:
+    """The result of :func:`optimize_control_points`; times are on the full grid, s."""
+
+    points: np.ndarray             # the optimised control points, (n, 3), m
+    cycle_time: float              # their time-optimal cycle time on the full grid
+    start_points: np.ndarray       # the starting guess (inside the box), (n, 3)
+    start_cycle_time: float        # its cycle time on the full grid
+    plan: Plan                     # the full-grid plan of ``points``
+    start_plan: Plan               # the full-grid plan of ``start_points``
+    evaluations: int               # objective evaluations in the search (coarse grid)
+    wall_time: float               # s, the whole call (search and both full-grid plans)
+    method: str
+    search_grid: int
+    grid_points: int
+    search_cycle_time: float       # the optimum's time on the search grid
+    message: str = ''
+    history: list = field(default_factory=list, repr=False)   # (evaluation, best time)
+
+    @property
+    def improvement(self) -> float:
+        """Start time minus optimised time, s (>= 0)."""
+        return self.start_cycle_time - self.cycle_time
+
+    def summary(self) -> dict:
+        """Plain-number summary for JSON and status messages."""
+        return {'points': self.points.tolist(), 'cycle_time': self.cycle_time,
+                'start_points': self.start_points.tolist(),
+                'start_cycle_time': self.start_cycle_time, 'evaluations': self.evaluations,
+                'wall_time': self.wall_time, 'method': self.method,
+                'search_grid': self.search_grid, 'grid_points': self.grid_points,
+                'search_cycle_time': self.search_cycle_time}
+
+
+def search_cycle_time(robot: RobotModel, points, grid_points: int = DEFAULT_SEARCH_GRID,
+                      branch: str = 'auto') -> float:
+    """Return the time-optimal cycle time along ``points`` on a grid, without refinement.
+
+    The same stages as :func:`tpp_ros.planner.plan_path` (path, IK branch and its checks,
+    reduced dynamics, constraint rows, phase-plane profile), but neither the refinement
+    rounds nor the sampled trajectory: the cheap objective of the search. Raises TppError
+    like the planner.
+    """
+    path = path_from_points(points)
+    s, piece, junctions, corners = path.grid(grid_points)
+    _, grid = JointPath.build(robot, path, s, branch, piece)
+    m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.chain)
+    corner_nodes = [k for pair in corners for k in pair]
+    rows = build_constraints(grid.s, m, b, g, robot.torque_min, robot.torque_max,
+                             robot.joint_names, dq=grid.dq, ddq=grid.ddq,
+                             velocity_max=robot.velocity_max,
+                             acceleration_max=robot.acceleration_max, stop_nodes=corner_nodes)
+    profile = time_optimal_profile(rows, corner_nodes=corner_nodes,
+                                   junction_nodes=[k for pair in junctions for k in pair])
+    if not np.isfinite(profile.cycle_time):
+        raise TppError('torque_infeasible', 'the arm cannot move along this path within its '
+                       'limits')
+    return float(profile.cycle_time)
+
+
+def search_objective(robot: RobotModel, points, reference: float,
+                     grid_points: int = DEFAULT_SEARCH_GRID, branch: str = 'auto') -> float:
+    """Return the search's objective: the cycle time, or a finite penalty if infeasible.
+
+    The penalty is ``reference x (2 + v)``, v in [0, 1] the fraction of the path beyond the
+    point where the candidate fails (1 if the failure has no place): worse than any feasible
+    candidate near the reference, finite and graded.
+    """
+    try:
+        return search_cycle_time(robot, points, grid_points, branch)
+    except TppError as exc:
+        return reference * (2.0 + _violation(exc, points))
+
+
+class _Layout:
+    """Which control points are free, which are tied, and the map z <-> points."""
+
+    def __init__(self, points: np.ndarray):
+        self.count = len(points)
+        self.first, self.last = points[0].copy(), points[-1].copy()
+        chord = self.last - self.first
+        self.length = float(np.linalg.norm(chord))
+        if self.length < 1e-9:
+            raise TppError('invalid_input', 'the first and last control points coincide: the '
+                           'chord that scales the path design has zero length')
+        frac = np.linspace(0.0, 1.0, self.count)
+        self.base = self.first + frac[:, None] * chord
+        self.ties = {}          # outgoing handle index -> (junction index, length ratio)
+        if self.count >= 7:
+            path = path_from_points(points)
+            corners = set(np.round(path.stop_s, 9))
+            ends = np.cumsum(path.piece_lengths)[:-1]
+            for k, end in enumerate(ends, start=1):
+                j = 3 * k
+                if round(float(end), 9) in corners:
+                    continue
+                inc = np.linalg.norm(points[j] - points[j - 1])
+                out = np.linalg.norm(points[j + 1] - points[j])
+                if inc > 1e-12 and out > 1e-12:
+                    self.ties[j + 1] = (j, out / inc)
+        self.free = [i for i in range(1, self.count - 1) if i not in self.ties]
+
+    def encode(self, points: np.ndarray) -> np.ndarray:
+        return ((points[self.free] - self.base[self.free]) / self.length).ravel()
+
+    def decode(self, z: np.ndarray) -> np.ndarray:
+        pts = self.base.copy()
+        pts[0], pts[-1] = self.first, self.last
+        pts[self.free] = self.base[self.free] + self.length * np.asarray(z).reshape(-1, 3)
+        for i, (j, ratio) in sorted(self.ties.items()):
+            pts[i] = pts[j] + ratio * (pts[j] - pts[j - 1])
+        return pts
+
+    def bounds(self, box):
+        """Bounds on z from a base-frame box ((3,) lo, (3,) hi), or None."""
+        if box is None:
+            return None
+        lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (3,)) for v in box)
+        base = self.base[self.free]
+        zlo = ((lo - base) / self.length).ravel()
+        zhi = ((hi - base) / self.length).ravel()
+        return list(zip(zlo, zhi))
+
+
+def _start_points(points) -> np.ndarray:
+    pts = np.asarray(points, dtype=float)
+    path_from_points(pts)   # validates: 2, 4 or 3n+1 finite points, not degenerate
+    if len(pts) == 2:       # a line: its cubic Bezier (control points at thirds)
+        pts = pts[0] + np.linspace(0.0, 1.0, 4)[:, None] * (pts[1] - pts[0])
+    return pts
+
+
+def _check_box(box):
+    if box is None:
+        return None
+    try:
+        lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (3,)) for v in box)
+    except (TypeError, ValueError):
+        raise TppError('invalid_input', 'box must be (lower corner, upper corner), each x, y, '
+                       'z in m') from None
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo <= hi).all()):
+        raise TppError('invalid_input', f'box lower corner {lo.tolist()} must be finite and '
+                       f'not above the upper corner {hi.tolist()}')
+    return lo, hi
+
+
+def optimize_control_points(robot: RobotModel, points, box=None,
+                            grid_points: int = DEFAULT_GRID_POINTS,
+                            search_grid: int = DEFAULT_SEARCH_GRID,
+                            method: str = 'COBYQA',
+                            max_evaluations: int = DEFAULT_MAX_EVALUATIONS,
+                            branch: str = 'auto', sample_period: float | None = None,
+                            from_line: bool = True, conventional: bool = False,
+                            time_limit: float | None = None) -> PathDesign:
+    """Move the inner control points to minimise the time-optimal cycle time.
+
+    ``points``: the starting guess, 4 points (cubic Bezier), 3n+1 (composite) or 2 (the
+    straight line, as a cubic with its inner points at the thirds); its first and last point
+    stay fixed. ``box``: optional (lower, upper) corners in the base frame, m, for the free
+    control points (the guess is clipped into it). The search runs on ``search_grid``
+    intervals with at most ``max_evaluations`` objective evaluations; the answer and the
+    guess are planned on ``grid_points`` and the answer is never slower there than the guess
+    (if the search found nothing faster than it by MIN_IMPROVEMENT, the guess is returned).
+    ``from_line``: also search from the straight line (unless the guess is the line).
+    ``conventional``: the full-grid plans also compute the trapezoid (for status messages).
+    ``time_limit``: stop the search after this many seconds (the best point so far is
+    taken; the result then depends on the machine's speed), None for no limit.
+    Motions are from rest to rest. Raises TppError if the guess itself cannot be planned.
+    """
+    clock = time.perf_counter()
+    if method not in METHODS:
+        raise TppError('invalid_input', f'unknown optimisation method {method!r}; choose one '
+                       f'of {list(METHODS)}')
+    if search_grid < 10 or grid_points < 10 or max_evaluations < 1:
+        raise TppError('invalid_input', 'search_grid and grid_points must be >= 10, '
+                       'max_evaluations >= 1')
+    box = _check_box(box)
+    start = _start_points(points)
+    layout = _Layout(start)
+    bounds = layout.bounds(box)
+    z0 = layout.encode(start)
+    if bounds is not None:
+        z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
+        start = layout.decode(z0)
+    period = {} if sample_period is None else {'sample_period': sample_period}
+    options = PlanOptions(grid_points=grid_points, branch=branch, conventional=conventional,
+                          **period)
+    start_plan = plan_path(robot, start, options)     # the guess must be plannable
+    start_search = search_cycle_time(robot, start, search_grid, branch)
+
+    evaluations = 0
+    best = start_search
+    cache = {}
+    history = [(0, start_search)]
+
+    def objective(z):
+        nonlocal evaluations, best
+        key = tuple(np.round(z, 12))
+        if key in cache:
+            return cache[key]
+        if time_limit is not None and time.perf_counter() - clock > time_limit:
+            raise _OutOfTime
+        evaluations += 1
+        value = search_objective(robot, layout.decode(z), start_search, search_grid, branch)
+        cache[key] = value
+        if value < best:
+            best = value
+            history.append((evaluations, value))
+        return value
+
+    starts = [z0]
+    line = layout.encode(layout.base)
+    if from_line and not np.allclose(z0, line, atol=POINT_TOL):
+        if bounds is not None:
+            line = np.clip(line, [b[0] for b in bounds], [b[1] for b in bounds])
+        starts.append(line)
+    messages = []
+    for k, z in enumerate(starts):
+        budget = (max_evaluations - evaluations) // (len(starts) - k)
+        if budget <= len(z0) + 1:
+            break
+        where = 'the guess' if k == 0 else 'the line'
+        try:
+            result = _minimise(objective, z, bounds, method, budget)
+        except _OutOfTime:
+            messages.append(f'{method} from {where}: stopped at the time limit')
+            break
+        messages.append(f'{method} from {where}: {result.message}')
+
+    # The best few distinct candidates (by the coarse time), planned on the full grid: the
+    # first that plans and is faster than the guess wins.
+    ranked = sorted(((v, k) for k, v in cache.items() if v < start_search))
+    chosen_plan, chosen, search_time = start_plan, start, start_search
+    for value, key in ranked[:3]:
+        candidate = layout.decode(np.array(key))
+        try:
+            plan = plan_path(robot, candidate, options)
+        except TppError:
+            continue
+        if plan.cycle_time < chosen_plan.cycle_time * (1.0 - MIN_IMPROVEMENT):
+            chosen_plan, chosen, search_time = plan, candidate, value
+        break
+    return PathDesign(points=chosen, cycle_time=chosen_plan.cycle_time, start_points=start,
+                      start_cycle_time=start_plan.cycle_time, plan=chosen_plan,
+                      start_plan=start_plan,
+                      evaluations=evaluations, wall_time=time.perf_counter() - clock,
+                      method=method, search_grid=search_grid, grid_points=grid_points,
+                      search_cycle_time=search_time, message='; '.join(messages),
+                      history=history)
+
+
+class _OutOfTime(Exception):
+    """The search's time limit has passed."""
+
+
+def _violation(error: TppError, points) -> float:
+    """How badly a candidate fails, in [0, 1]: the fraction of the path beyond the failure.
+
+    The path length is measured on the control polygon (an upper bound of the curve's), so
+    that it is known even for a candidate whose path cannot be built.
+    """
+    if error.s is None:
+        return 1.0
+    polygon = float(np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0),
+                                   axis=1).sum())
+    return float(np.clip(1.0 - error.s / max(polygon, 1e-12), 0.0, 1.0))
+
+
+def _minimise(objective, z0, bounds, method, budget):
+    n = len(z0)
+    if method == 'Nelder-Mead':
+        simplex = np.repeat(z0[None], n + 1, axis=0)
+        for i in range(n):
+            step = INITIAL_STEP
+            if bounds is not None and z0[i] + step > bounds[i][1]:
+                step = -step      # stay inside the box
+            simplex[i + 1, i] += step
+        if bounds is not None:
+            lo, hi = np.array(bounds).T
+            simplex = np.clip(simplex, lo, hi)
+        return minimize(objective, z0, method='Nelder-Mead', bounds=bounds,
+                        options={'initial_simplex': simplex, 'maxfev': budget,
+                                 'xatol': POINT_TOL, 'fatol': TIME_TOL, 'adaptive': True})
+    if method == 'Powell':
+        return minimize(objective, z0, method='Powell', bounds=bounds,
+                        options={'maxfev': budget, 'xtol': POINT_TOL, 'ftol': 1e-5,
+                                 'direc': INITIAL_STEP * np.eye(n)})
+    return minimize(objective, z0, method='COBYQA', bounds=bounds,
+                    options={'maxfev': budget, 'initial_tr_radius': INITIAL_STEP,
+                             'final_tr_radius': POINT_TOL})
+
+
+def design_table(design: PathDesign, line_cycle_time: float | None = None,
+                 start_label: str = 'starting guess') -> str:
+    """Return the optimised control points and the times beside the guess and the line."""
+    out = [f'optimised control points ({design.method}, {design.evaluations} evaluations on '
+           f'{design.search_grid} intervals, {design.wall_time:.2f} s; times on '
+           f'{design.grid_points} intervals):']
+    out += [f'  r{k}  {p[0]:8.4f} {p[1]:8.4f} {p[2]:8.4f}' for k, p in enumerate(design.points)]
+    rows = [(f'{start_label} (s)', design.start_cycle_time)]
+    if line_cycle_time is not None:
+        rows.append(('straight line (s)', line_cycle_time))
+    rows.append(('optimised path (s)', design.cycle_time))
+    out += [f'{name:34s}{value:10.4f}' for name, value in rows]
+    out.append(f'{"optimised path length (m)":34s}{design.plan.path_length:10.4f}')
+    saving = 100.0 * design.improvement / design.start_cycle_time
+    out.append(f'{"saving against the " + start_label + " (%)":34s}{saving:10.1f}')
+    return '\n'.join(out)
+
+
+def design_status_values(design: PathDesign) -> dict:
+    """Return the status values of an optimised request: key -> text."""
+    return {'given_cycle_time': repr(float(design.start_cycle_time)),
+            'optimized_cycle_time': repr(float(design.cycle_time)),
+            'optimized_control_points': ' '.join(','.join(f'{v:.6f}' for v in p)
+                                                 for p in design.points),
+            'optimize_evaluations': str(design.evaluations),
+            'optimize_ms': repr(1e3 * design.wall_time)}
+
+
+def plot_paths_3d(plans, labels=None, path=None):
+    """Draw the paths of ``plans`` in 3-D and their phase planes (s_dot over s).
+
+    ``plans``: :class:`tpp_ros.planner.Plan` objects; ``labels``: one name each (default
+    "path 1", ...). Saves the figure to ``path`` if given; returns the matplotlib Figure.
+    Imports matplotlib only when called, and no pyplot (no global figure state, any backend).
+    """
+    from matplotlib.figure import Figure
+    import mpl_toolkits.mplot3d  # noqa: F401 - registers the 3-D projection
+
+    labels = labels or [f'path {k + 1}' for k in range(len(plans))]
+    fig = Figure(figsize=(11, 4.8))
+    ax3 = fig.add_subplot(1, 2, 1, projection='3d')
+    ax2 = fig.add_subplot(1, 2, 2)
+    for plan, label in zip(plans, labels):
+        s = np.linspace(0.0, plan.path_length, 200)
+        p = plan.path.evaluate(s)[0]
+        line, = ax3.plot(p[:, 0], p[:, 1], p[:, 2], label=f'{label} ({plan.cycle_time:.3f} s)')
+        cp = np.asarray(plan.path.control_points)
+        if len(cp) > 2:
+            ax3.plot(cp[:, 0], cp[:, 1], cp[:, 2], 'o--', color=line.get_color(), lw=0.6,
+                     ms=3, alpha=0.6)
+        prof = plan.profile
+        ax2.plot(prof.s, np.sqrt(np.maximum(prof.x, 0.0)), color=line.get_color(), label=label)
+        ax2.plot(prof.s, np.sqrt(np.minimum(prof.mvc, 4.0 * max(prof.x.max(), 1e-9))),
+                 ':', color=line.get_color(), lw=0.8)
+    corners = np.concatenate([plan.path.evaluate(np.linspace(0.0, plan.path_length, 50))[0]
+                              for plan in plans])
+    ax3.set_box_aspect(np.maximum(np.ptp(corners, axis=0), 1e-3))
+    ax3.set_xlabel('x (m)')
+    ax3.set_ylabel('y (m)')
+    ax3.set_zlabel('z (m)')
+    ax3.legend(fontsize=8)
+    ax3.set_title('paths (control polygons dashed)')
+    ax2.set_xlabel('s (m)')
+    ax2.set_ylabel('path speed s_dot (m/s)')
+    ax2.set_title('phase plane (dotted: maximum-velocity curve)')
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
