@@ -3,7 +3,7 @@
 A thin adapter around :func:`tpp_ros.planner.plan_path`: parameters, message conversion
 (:mod:`tpp_ros.conversions`), logging and status. Interface (names are relative, so they remap):
 
-- subscribes ``control_points`` (geometry_msgs/PoseArray, reliable, depth 100);
+- subscribes ``control_points`` (geometry_msgs/PoseArray, reliable, keep all);
 - publishes ``joint_trajectory`` (trajectory_msgs/JointTrajectory), then ``cycle_time``
   (std_msgs/Float64), then ``~/status`` (diagnostic_msgs/DiagnosticStatus, one per request);
 - service ``~/plan`` (std_srvs/Trigger) plans the ``control_points`` parameter.
@@ -128,7 +128,9 @@ class PlannerNode(Node):
         self._cycle_time_pub = self.create_publisher(Float64, 'cycle_time', 10)
         # one status per request, also for a burst of refusals: as deep as the queue
         self._status_pub = self.create_publisher(DiagnosticStatus, '~/status', QUEUE_DEPTH)
-        request_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+        # Keep all: with a history of 100 a publisher faster than this executor (a burst)
+        # would have DDS overwrite requests before the node sees them, without any status.
+        request_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=100,
                                  reliability=ReliabilityPolicy.RELIABLE)
         self._subscription = self.create_subscription(PoseArray, 'control_points',
                                                       self._on_control_points, request_qos)

@@ -25,6 +25,7 @@ BEZIER_BASIS = np.array([[1.0, 0.0, 0.0, 0.0],
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
 _MIN_LENGTH = 1e-9            # m: shorter than this is not a path
 _CORNER_COS = np.cos(np.deg2rad(0.01))   # tangents turning more than this at a junction
+_MAX_COORDINATE = 1e6         # m: beyond this the arc-length arithmetic overflows
 
 
 def _check_points(points, count=None) -> np.ndarray:
@@ -36,6 +37,10 @@ def _check_points(points, count=None) -> np.ndarray:
         raise TppError('invalid_input', f'expected {count} control points, got {pts.shape[0]}')
     if not np.isfinite(pts).all():
         raise TppError('invalid_input', 'control points contain NaN or infinite values')
+    if pts.size and np.abs(pts).max() > _MAX_COORDINATE:
+        k = int(np.argmax(np.abs(pts).max(axis=1)))
+        raise TppError('invalid_input', f'control point {k} {pts[k].tolist()} has a coordinate '
+                       f'beyond {_MAX_COORDINATE:g} m')
     return pts
 
 
@@ -207,9 +212,14 @@ class BezierPath(Path):
         p_s = pu / safe[:, None]
         if tiny.any():
             # p_u ~ p_uu (u - u0) near the zero: the tangent is +p_uu leaving u0 = 0 and
-            # -p_uu arriving at u0 = 1.
-            lim = np.where((u[tiny] > 0.5)[:, None], -puu[tiny], puu[tiny]) + 1e-300
-            p_s[tiny] = lim / np.linalg.norm(lim, axis=-1, keepdims=True)
+            # -p_uu arriving at u0 = 1. Where p_uu vanishes too (three coinciding control
+            # points) p_u ~ p_uuu (u - u0)^2 / 2: the tangent is +p_uuu at either end.
+            lim = np.where((u[tiny] > 0.5)[:, None], -puu[tiny], puu[tiny])
+            norm = np.linalg.norm(lim, axis=-1, keepdims=True)
+            flat = norm[:, 0] < 1e-12 * max(self.length, 1.0)
+            lim[flat] = self._d2[1]
+            norm[flat] = np.linalg.norm(self._d2[1])
+            p_s[tiny] = lim / norm
         p_ss = (puu - np.einsum('ni,ni->n', puu, p_s)[:, None] * p_s) / (safe ** 2)[:, None]
         p_ss[tiny] = 0.0
         return p, p_s, p_ss

@@ -39,6 +39,11 @@ ROW_ERROR_TOL = 2e-4
 #: MAX_SPLIT.
 REFINE_ROUNDS = 3
 MAX_SPLIT = 64
+#: Where a grid admits no profile, the intervals within INFEASIBLE_SPREAD of the place are
+#: split into INFEASIBLE_SPLIT, at most INFEASIBLE_ROUNDS times, before the refusal is final.
+INFEASIBLE_ROUNDS = 4
+INFEASIBLE_SPREAD = 4
+INFEASIBLE_SPLIT = 8
 
 
 @dataclass(frozen=True)
@@ -173,6 +178,30 @@ def _refine(robot, joint_path, state: _GridState, split: np.ndarray) -> _GridSta
                       junctions=remap(state.junctions), corners=remap(state.corners))
 
 
+def _plan_profile_or_refine(robot, joint_path, state: _GridState, options: PlanOptions):
+    """Plan the profile; where the grid admits none, refine around the place and try again.
+
+    Next to a sharp dip of the maximum-velocity curve a coarse grid can admit no profile at
+    all (the trapezoidal rule cannot follow the dip) where a finer one does: such a refusal
+    (``torque_infeasible`` without a joint, i.e. not the holding check) is only final once
+    the intervals around it have been split INFEASIBLE_ROUNDS times.
+    """
+    for _ in range(INFEASIBLE_ROUNDS):
+        try:
+            rows, profile = _plan_profile(robot, state, options)
+            return state, rows, profile
+        except TppError as exc:
+            if exc.kind != 'torque_infeasible' or exc.joint is not None or exc.s is None:
+                raise
+            s = state.grid.s
+            k = int(np.clip(np.searchsorted(s, exc.s), 0, len(s) - 2))
+            split = np.ones(len(s) - 1, dtype=int)
+            split[max(k - INFEASIBLE_SPREAD, 0):k + INFEASIBLE_SPREAD + 1] = INFEASIBLE_SPLIT
+            state = _refine(robot, joint_path, state, split)
+    rows, profile = _plan_profile(robot, state, options)
+    return state, rows, profile
+
+
 def _plan_profile(robot, state: _GridState, options: PlanOptions):
     """Constraint rows and the time-optimal profile on the state's grid."""
     grid = state.grid
@@ -207,7 +236,7 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
     m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.chain)
     lap('dynamics')
     state = _GridState(grid, piece, m, b, g, junctions, corners)
-    rows, profile = _plan_profile(robot, state, options)
+    state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options)
     lap('phase_plane')
     for _ in range(REFINE_ROUNDS):
         error = interval_error(rows, profile)
@@ -217,7 +246,7 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
         need = error / ROW_ERROR_TOL
         split = np.where(need > 1.0, np.ceil(np.minimum(need, MAX_SPLIT)), 1).astype(int)
         state = _refine(robot, joint_path, state, split)
-        rows, profile = _plan_profile(robot, state, options)
+        state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options)
         lap('refinement')
     if not np.isfinite(profile.cycle_time):
         k = int(np.argmax(~np.isfinite(profile.time_law.dt)))

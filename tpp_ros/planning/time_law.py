@@ -119,12 +119,23 @@ class TimeLaw:
 
 
 def _distance_after(x0, u0, gamma, elapsed, ds):
-    """Distance r travelled in time ``elapsed`` from an end with x0, initial s_ddot u0."""
+    """Distance r travelled in time ``elapsed`` from an end with x0, initial s_ddot u0.
+
+    Newton's method on the travel time, which increases with r, safeguarded by bisection:
+    where x nearly vanishes inside the interval (a slow start or stop) a plain Newton step
+    can jump to the far end, where the speed is zero and Newton cannot come back.
+    """
+    lo, hi = np.zeros_like(ds), np.asarray(ds, dtype=float).copy()
     r = np.clip(np.sqrt(x0) * elapsed + 0.5 * u0 * elapsed ** 2, 0.0, ds)
-    for _ in range(8):
+    for _ in range(100):
         err = _time_to(x0, u0, gamma, r) - elapsed
-        if np.abs(err).max(initial=0.0) < 1e-15:
+        done = (np.abs(err) < 1e-15) | (hi - lo <= 1e-15 * ds)
+        if done.all():
             break
+        lo = np.where(err < 0.0, r, lo)
+        hi = np.where(err > 0.0, r, hi)
         speed = np.sqrt(_quadratic_x(x0, u0, gamma, r))
-        r = np.clip(r - err * speed, 0.0, ds)
+        newton = r - err * speed
+        inside = (newton > lo) & (newton < hi)
+        r = np.where(done, r, np.where(inside, newton, 0.5 * (lo + hi)))
     return r

@@ -97,10 +97,13 @@ def load_robot(path) -> RobotModel:
     """Read and validate a robot YAML file (see ``config/puma560.yaml`` for the format)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise TppError('robot_model', f'cannot read robot model file {str(path)!r}: '
                        f'{exc.strerror}') from None
+    except UnicodeDecodeError as exc:
+        raise TppError('robot_model', f'{path}: not a YAML text file (not UTF-8: byte '
+                       f'{exc.start})') from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
