@@ -57,13 +57,10 @@ import numpy as np
 from scipy.optimize import minimize
 
 from tpp_ros.errors import TppError
-from tpp_ros.joint_path import JointPath
 from tpp_ros.path import path_from_points
-from tpp_ros.planner import DEFAULT_GRID_POINTS, Plan, plan_path, PlanOptions
-from tpp_ros.planning.constraints import build_constraints
-from tpp_ros.planning.phase_plane import time_optimal_profile
+from tpp_ros.planner import DEFAULT_GRID_POINTS, optimal_cycle_time, Plan, plan_path, \
+    PlanOptions
 from tpp_ros.robot.model import RobotModel
-from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 
 #: Grid intervals of the objective during the search.
 DEFAULT_SEARCH_GRID = 150
@@ -120,26 +117,12 @@ def search_cycle_time(robot: RobotModel, points, grid_points: int = DEFAULT_SEAR
                       branch: str = 'auto') -> float:
     """Return the time-optimal cycle time along ``points`` on a grid, without refinement.
 
-    The same stages as :func:`tpp_ros.planner.plan_path` (path, IK branch and its checks,
-    reduced dynamics, constraint rows, phase-plane profile), but neither the refinement
-    rounds nor the sampled trajectory: the cheap objective of the search. Raises TppError
-    like the planner.
+    :func:`tpp_ros.planner.optimal_cycle_time`: the planner's stages up to the profile, with
+    neither the accuracy refinement nor the sampled trajectory; the cheap objective of the
+    search. Raises TppError like the planner.
     """
-    path = path_from_points(points)
-    s, piece, junctions, corners = path.grid(grid_points)
-    _, grid = JointPath.build(robot, path, s, branch, piece)
-    m, b, g = reduced_dynamics(robot, grid.q, grid.dq, grid.ddq, fr=grid.chain)
-    corner_nodes = [k for pair in corners for k in pair]
-    rows = build_constraints(grid.s, m, b, g, robot.torque_min, robot.torque_max,
-                             robot.joint_names, dq=grid.dq, ddq=grid.ddq,
-                             velocity_max=robot.velocity_max,
-                             acceleration_max=robot.acceleration_max, stop_nodes=corner_nodes)
-    profile = time_optimal_profile(rows, corner_nodes=corner_nodes,
-                                   junction_nodes=[k for pair in junctions for k in pair])
-    if not np.isfinite(profile.cycle_time):
-        raise TppError('torque_infeasible', 'the arm cannot move along this path within its '
-                       'limits')
-    return float(profile.cycle_time)
+    options = PlanOptions(grid_points=grid_points, branch=branch, conventional=False)
+    return optimal_cycle_time(robot, points, options)
 
 
 def search_objective(robot: RobotModel, points, reference: float,

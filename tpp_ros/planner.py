@@ -216,10 +216,47 @@ def _plan_profile(robot, state: _GridState, options: PlanOptions):
     return rows, profile
 
 
+def optimal_cycle_time(robot: RobotModel, points, options: PlanOptions | None = None) -> float:
+    """Return the optimal cycle time on the grid as given: no refinement, no trajectory.
+
+    The cheap form of :func:`plan_path` (the objective of the path search, see
+    ``path_design.py``); raises TppError like it.
+    """
+    options = (options or PlanOptions()).validated()
+    _, _, _, rows, profile = _stages(robot, points, options, {}, refine=False)
+    _require_finite(rows, profile)
+    return float(profile.cycle_time)
+
+
 def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> Plan:
     """Plan the time-optimal motion along the path through ``points`` (or a Path)."""
     options = (options or PlanOptions()).validated()
     timings = {}
+    path, joint_path, state, rows, profile = _stages(robot, points, options, timings)
+    clock = time.perf_counter()
+    _require_finite(rows, profile)
+    trajectory = sample_trajectory(joint_path, profile.time_law, options.sample_period)
+    timings['sampling'] = (time.perf_counter() - clock) * 1e3
+    conventional = None
+    if options.conventional:
+        clock = time.perf_counter()
+        conventional = conventional_profile(rows, state.corners)
+        timings['conventional'] = (time.perf_counter() - clock) * 1e3
+    return Plan(robot=robot, path=path, joint_path=joint_path, grid=state.grid, m=state.m,
+                b=state.b, g=state.g, rows=rows, profile=profile, trajectory=trajectory,
+                conventional=conventional, options=options, timings=timings)
+
+
+def _require_finite(rows, profile):
+    """Refuse a profile the time law cannot complete (the arm would never leave a point)."""
+    if not np.isfinite(profile.cycle_time):
+        k = int(np.argmax(~np.isfinite(profile.time_law.dt)))
+        raise TppError('torque_infeasible', 'the arm cannot move off this point within its '
+                       'limits', s=rows.s[k])
+
+
+def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = True):
+    """Path, joint path, reduced dynamics and the profile, refined unless told not to."""
     clock = time.perf_counter()
 
     def lap(name):
@@ -238,7 +275,7 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
     state = _GridState(grid, piece, m, b, g, junctions, corners)
     state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options)
     lap('phase_plane')
-    for _ in range(REFINE_ROUNDS):
+    for _ in range(REFINE_ROUNDS if refine else 0):
         error = interval_error(rows, profile)
         if error.max() <= ROW_ERROR_TOL:
             break
@@ -248,18 +285,4 @@ def plan_path(robot: RobotModel, points, options: PlanOptions | None = None) -> 
         state = _refine(robot, joint_path, state, split)
         state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options)
         lap('refinement')
-    if not np.isfinite(profile.cycle_time):
-        k = int(np.argmax(~np.isfinite(profile.time_law.dt)))
-        raise TppError('torque_infeasible', 'the arm cannot move off this point within its '
-                       'limits', s=rows.s[k])
-    grid, m, b, g = state.grid, state.m, state.b, state.g
-    corners = state.corners
-    trajectory = sample_trajectory(joint_path, profile.time_law, options.sample_period)
-    lap('sampling')
-    conventional = None
-    if options.conventional:
-        conventional = conventional_profile(rows, corners)
-        lap('conventional')
-    return Plan(robot=robot, path=path, joint_path=joint_path, grid=grid, m=m, b=b, g=g,
-                rows=rows, profile=profile, trajectory=trajectory, conventional=conventional,
-                options=options, timings=timings)
+    return path, joint_path, state, rows, profile
