@@ -6,9 +6,7 @@ changed through the node's parameter services, as ``ros2 param set`` does.
 """
 
 import math
-import os
 from pathlib import Path
-import random
 import threading
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -16,8 +14,6 @@ from geometry_msgs.msg import PoseArray
 import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterType
-import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -39,23 +35,6 @@ LINE = paper.CONTROL_POINTS[[0, 3]]
 TIMEOUT = 10.0
 # rclpy's message type support imports lark, which imports the deprecated sre_parse.
 pytestmark = pytest.mark.filterwarnings('ignore:module .sre_:DeprecationWarning')
-
-
-@pytest.fixture(scope='module')
-def ros_context():
-    """Give a fresh rclpy context on a random domain, discovery limited to this machine."""
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
-    os.environ['ROS_DOMAIN_ID'] = str(random.randint(1, 232))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
 
 
 class Harness:
