@@ -36,14 +36,18 @@ from tpp_ros.robot.model import load_robot  # noqa: E402
 STAGES = ('path', 'kinematics', 'dynamics', 'phase_plane', 'refinement', 'sampling')
 
 
-def _cpu() -> str:
+def machine_description() -> str:
+    """CPU model and Python version, for the benchmark tables."""
     try:
         for line in Path('/proc/cpuinfo').read_text().splitlines():
             if line.startswith('model name'):
-                return line.split(':', 1)[1].strip()
+                cpu = line.split(':', 1)[1].strip()
+                break
+        else:
+            cpu = platform.processor() or 'unknown'
     except OSError:
-        pass
-    return platform.processor() or 'unknown'
+        cpu = platform.processor() or 'unknown'
+    return f'{cpu}, {platform.python_implementation()} {platform.python_version()}'
 
 
 def time_plans(robot, grid, repeat):
@@ -88,8 +92,7 @@ def main(argv=None) -> int:
     parser.add_argument('--grids', type=int, nargs='+', default=[100, 1000, 10000])
     args = parser.parse_args(argv)
     robot = load_robot(default_robot_path())
-    print(f'machine: {_cpu()}, {platform.python_implementation()} {platform.python_version()}, '
-          f'numpy {np.__version__}, scipy {scipy.__version__}')
+    print(f'machine: {machine_description()}, numpy {np.__version__}, scipy {scipy.__version__}')
     print("problem: the paper's Bezier, PUMA 560 (3R), torque limits only\n")
     head = (f'{"N":>6} {"nodes":>6} {"plan ms":>8} {"min ms":>7} '
             + ' '.join(f'{k[:10]:>10}' for k in STAGES)

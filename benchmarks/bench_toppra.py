@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-import platform
 import sys
 import time
 import tracemalloc
@@ -42,7 +41,9 @@ import scipy
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'test'))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from bench_plan import machine_description  # noqa: E402
 from reference_solver import profile_time, reference_cycle_time  # noqa: E402
 from tpp_ros import paper  # noqa: E402
 from tpp_ros.joint_path import JointPath  # noqa: E402
@@ -113,16 +114,6 @@ class VectorTorqueConstraint(toppra.constraint.JointTorqueConstraint):
         F = np.vstack((np.eye(dof), -np.eye(dof)))
         g = np.concatenate((self.tau_lim[:, 1], -self.tau_lim[:, 0]))
         return a, b, c, F, g, None, None
-
-
-def _cpu() -> str:
-    try:
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or 'unknown'
 
 
 def ours(robot, grid):
@@ -236,7 +227,7 @@ def main(argv=None) -> int:
     parser.add_argument('--grids', type=int, nargs='+', default=[100, 1000, 10000])
     args = parser.parse_args(argv)
     robot = load_robot(default_robot_path())
-    print(f'machine: {_cpu()}, {platform.python_implementation()} {platform.python_version()}, '
+    print(f'machine: {machine_description()}, '
           f'numpy {np.__version__}, scipy {scipy.__version__}, toppra 0.6.10 (seidel)')
     print("problem: the paper's Bezier, PUMA 560 (3R), torque limits, rest to rest; "
           'medians, ms\n')
