@@ -157,27 +157,43 @@ def smallest_singular_value(J: np.ndarray) -> np.ndarray:
     return bound
 
 
+class _LazyBranches:
+    """The branches in order of preference; each one's IK is solved only when it is tried."""
+
+    def __init__(self, robot, p, names, first_q):
+        self._robot, self._p, self._names, self._first = robot, p, names, first_q
+
+    def __iter__(self):
+        yield self._names[0], self._first
+        for name in self._names[1:]:
+            yield name, puma3r_branches(self._robot, self._p, (name,))[name].q
+
+
 def _wrap(q):
     """Angles wrapped to [-pi, pi)."""
     return (q + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _branch_candidates(robot, p, branch, s):
-    """Yield (name, q) per branch to try, in order of preference."""
+    """Return [(name, q)] per branch to try, in order of preference (q computed when asked)."""
     if robot.ik_solver == 'puma3r':
-        sols = puma3r_branches(robot, p)
-        names = list(PUMA_BRANCHES) if branch == 'auto' else [branch]
         if branch != 'auto' and branch not in PUMA_BRANCHES:
             raise TppError('invalid_input', f'unknown IK branch {branch!r}; choose auto or one '
                            f'of {list(PUMA_BRANCHES)}')
-        unreachable = ~sols[names[0]].reachable
+        names = list(PUMA_BRANCHES) if branch == 'auto' else [branch]
+        if len(names) > 1:
+            # Shortest joint-space travel first, the branch a person would pick by eye; the
+            # order is decided on a subsample of the grid (travel is a smooth sum).
+            every = np.unique(np.linspace(0, len(p) - 1, min(len(p), 65)).round().astype(int))
+            coarse = puma3r_branches(robot, p[every])
+            names = sorted(names, key=lambda name: _travel(coarse[name].q))
+        first = puma3r_branches(robot, p, names[:1])[names[0]]
+        unreachable = ~first.reachable
         if unreachable.any():
             k = int(np.argmax(unreachable))
             raise TppError('unreachable', f'path point {p[k].round(4).tolist()} is outside the '
                            'workspace of the arm', s=s[k])
-        found = [(name, sols[name].q) for name in names]
-        # Shortest joint-space travel first: the branch a person would pick by eye.
-        return sorted(found, key=lambda item: _travel(item[1]))
+        return _LazyBranches(robot, p, names, first.q)
     seed = 0.5 * (np.clip(robot.position_min, -np.pi, np.pi)
                   + np.clip(robot.position_max, -np.pi, np.pi))
     return [('numeric', _numeric_path_ik(robot, p, seed, s))]
