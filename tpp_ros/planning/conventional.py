@@ -129,7 +129,8 @@ def fastest_trapezoid(rows: ConstraintRows) -> TrapezoidProfile:
     times, _ = problem.cycle_time(grid)
     i = int(np.argmin(times))
     if not np.isfinite(times[i]):
-        raise TppError('torque_infeasible', 'no admissible trapezoidal profile')
+        raise TppError('torque_infeasible', 'no admissible trapezoidal profile (the conventional '
+                       'comparison)', s=rows.s[0])
     lo = np.log(grid[max(i - 1, 0)])
     hi = np.log(grid[min(i + 1, len(grid) - 1)])
     res = minimize_scalar(lambda la: float(problem.cycle_time(np.exp(la))[0][0]), bounds=(lo, hi),
