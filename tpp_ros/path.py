@@ -224,11 +224,6 @@ class BezierPath(Path):
         p_ss[tiny] = 0.0
         return p, p_s, p_ss
 
-    def end_tangents(self):
-        """Return the unit tangents at s = 0 and s = L."""
-        _, p_s, _ = self.evaluate(np.array([0.0, self.length]))
-        return p_s[0], p_s[1]
-
 
 class CompositePath(Path):
     """Smooth pieces joined end to end; s runs over all of them."""

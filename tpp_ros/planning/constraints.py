@@ -23,7 +23,7 @@ class ConstraintRows:
 
     ``c``, ``b``, ``g`` have shape (K+1, R), ``lo``/``hi`` shape (R,), ``x_cap`` shape (K+1,)
     (use inf for none). ``scale`` is the factor each row was divided by; ``names`` say what
-    each row limits (e.g. ``torque joint_2``), ``joint`` the joint index of each row.
+    each row limits (e.g. ``torque joint_2``).
     """
 
     s: np.ndarray
@@ -34,7 +34,6 @@ class ConstraintRows:
     hi: np.ndarray
     x_cap: np.ndarray
     names: tuple
-    joint: np.ndarray
     scale: np.ndarray
     is_torque: np.ndarray
 
@@ -44,9 +43,8 @@ def build_constraints(s, m, b, g, tau_min, tau_max, joint_names, dq=None, ddq=No
     """Assemble the torque (and optional velocity/acceleration) constraints on the grid."""
     s = np.asarray(s, dtype=float)
     n = m.shape[1]
-    cs, bs, gs, los, his, names, joints, torque = [m], [b], [g], [tau_min], [tau_max], [], [], []
+    cs, bs, gs, los, his, names, torque = [m], [b], [g], [tau_min], [tau_max], [], []
     names += [f'torque {name}' for name in joint_names]
-    joints += list(range(n))
     torque += [True] * n
     if acceleration_max is not None and ddq is not None:
         finite = np.isfinite(acceleration_max)
@@ -57,7 +55,6 @@ def build_constraints(s, m, b, g, tau_min, tau_max, joint_names, dq=None, ddq=No
             los.append([-acceleration_max[j]])
             his.append([acceleration_max[j]])
             names.append(f'acceleration {joint_names[j]}')
-            joints.append(j)
             torque.append(False)
     c = np.concatenate(cs, axis=1)
     bb = np.concatenate(bs, axis=1)
@@ -75,4 +72,4 @@ def build_constraints(s, m, b, g, tau_min, tau_max, joint_names, dq=None, ddq=No
     x_cap[list(stop_nodes)] = 0.0
     return ConstraintRows(s=s, c=c / scale, b=bb / scale, g=gg / scale, lo=lo / scale,
                           hi=hi / scale, x_cap=x_cap, names=tuple(names),
-                          joint=np.array(joints), scale=scale, is_torque=np.array(torque))
+                          scale=scale, is_torque=np.array(torque))

@@ -27,11 +27,6 @@ def cross3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
-def dot3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Dot product over the leading component axis."""
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
-
 @dataclass(frozen=True)
 class ChainFrames:
     """All frames of a batch: R (3, 3, n+1, N), origins o (3, n+1, N), end point p (3, N)."""
