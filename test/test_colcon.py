@@ -61,7 +61,7 @@ def test_colcon_install_layout(workspace):
         assert (prefix / 'share' / 'tpp_ros' / name).is_file(), name
 
 
-def test_colcon_built_planner_runs_like_ros2_run(workspace, tmp_path):
+def test_colcon_built_planner_runs_like_ros2_run(workspace, tmp_path, monkeypatch):
     prefix = workspace / 'install' / 'tpp_ros'
     exe = ros2_run_path('tpp_ros', 'planner', [prefix, sys.prefix])
     assert exe == prefix / 'lib' / 'tpp_ros' / 'planner'
@@ -73,9 +73,10 @@ def test_colcon_built_planner_runs_like_ros2_run(workspace, tmp_path):
     env['PYTHONPATH'] = os.pathsep.join([str(site)] + [p for p in [env.get('PYTHONPATH')] if p])
     params = prefix / 'share' / 'tpp_ros' / 'config' / 'planner.yaml'
     proc = Process([exe, '--ros-args', '--params-file', params], env, tmp_path)
-    saved = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                            'FASTRTPS_DEFAULT_PROFILES_FILE')}
-    os.environ.update({k: env[k] for k in saved})
+    # The client in this process joins the same domain; monkeypatch puts the variables back.
+    for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                'FASTRTPS_DEFAULT_PROFILES_FILE'):
+        monkeypatch.setenv(key, env[key])
     context = Context()
     rclpy.init(context=context)
     client = None
@@ -89,11 +90,6 @@ def test_colcon_built_planner_runs_like_ros2_run(workspace, tmp_path):
         if client is not None:
             client.destroy_node()
         rclpy.try_shutdown(context=context)
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
         code = proc.stop(signal.SIGINT)
     proc.assert_clean_exit(code)
     assert 'ready' in proc.output()

@@ -77,33 +77,35 @@ def _label(label):
     return f'{label}: ' if label else ''
 
 
-def fig_joint_angles(plans, labels):
-    """Fig. 6: joint angles along the path, deg."""
-    fig, axes = _new_figure('Fig. 6: joint angles along the path', 1, len(plans))
+def _joint_curves_along_s(plans, labels, title, ylabel, values, subtitle):
+    """One panel per plan: a curve per joint of ``values(plan)`` (N, n) against s."""
+    fig, axes = _new_figure(title, 1, len(plans))
     for ax, plan, label in zip(axes[0], plans, labels):
+        data = values(plan)
         for j, name in enumerate(plan.robot.joint_names):
-            ax.plot(plan.grid.s, np.degrees(plan.grid.q[:, j]), label=name)
-        ax.set_title(f'{_label(label)}{plan.path_length:.3f} m')
+            ax.plot(plan.grid.s, data[:, j], label=name)
+        ax.set_title(f'{_label(label)}{subtitle(plan)}')
         ax.set_xlabel('path position s (m)')
-        ax.set_ylabel('joint angle q (deg)')
+        ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize='small')
     return fig
+
+
+def fig_joint_angles(plans, labels):
+    """Fig. 6: joint angles along the path, deg."""
+    return _joint_curves_along_s(plans, labels, 'Fig. 6: joint angles along the path',
+                                 'joint angle q (deg)', lambda p: np.degrees(p.grid.q),
+                                 lambda p: f'{p.path_length:.3f} m')
 
 
 def fig_joint_velocities(plans, labels):
     """Fig. 7: joint velocities along the path, deg/s."""
-    fig, axes = _new_figure('Fig. 7: joint angular velocities along the path', 1, len(plans))
-    for ax, plan, label in zip(axes[0], plans, labels):
-        qd = _joint_velocities(plan)
-        for j, name in enumerate(plan.robot.joint_names):
-            ax.plot(plan.grid.s, np.degrees(qd[:, j]), label=name)
-        ax.set_title(f'{_label(label)}optimal motion, T = {plan.cycle_time:.3f} s')
-        ax.set_xlabel('path position s (m)')
-        ax.set_ylabel('joint velocity dq/dt (deg/s)')
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc='best', fontsize='small')
-    return fig
+    return _joint_curves_along_s(plans, labels,
+                                 'Fig. 7: joint angular velocities along the path',
+                                 'joint velocity dq/dt (deg/s)',
+                                 lambda p: np.degrees(_joint_velocities(p)),
+                                 lambda p: f'optimal motion, T = {p.cycle_time:.3f} s')
 
 
 def fig_phase_plane(plans, labels):
