@@ -19,7 +19,9 @@ from planning_fixtures import ROBOT
 import pytest
 
 from tpp_ros import paper
+from tpp_ros import planner
 from tpp_ros.approach import ApproachedPlan, JointLine, plan_approach
+from tpp_ros.branch_ranking import rank_stacked
 from tpp_ros.errors import HoldingError, TppError
 from tpp_ros.joint_path import branch_names, JointPath
 from tpp_ros.path import path_from_points
@@ -108,6 +110,46 @@ def test_each_branch_agrees_with_the_lp_reference(name):
         ref = reference_cycle_time(rows, grids=(1000, 2000, 4000))
         assert abs(ref.T - plan.cycle_time) < 1e-4 * plan.cycle_time, \
             (branch, ref.T, plan.cycle_time)
+
+
+#: A composite path (two Bezier pieces) with a corner at its junction: the arm stops there.
+CORNER_PATH = [[0.5, -0.05, 0.3], [0.55, 0.0, 0.35], [0.55, 0.1, 0.4], [0.5, 0.15, 0.4],
+               [0.4, 0.15, 0.45], [0.3, 0.1, 0.5], [0.25, 0.0, 0.5]]
+
+
+@pytest.mark.parametrize('name', list(SEVERAL) + ['holding', 'corner'])
+def test_the_stacked_ranking_equals_each_branch_ranked_alone(name):
+    """All branches in one phase-plane problem give each branch's own time and row error.
+
+    The branches are laid end to end (branch_ranking.py); a branch the stacked problem
+    leaves out is one that, ranked alone, is refused (here: cannot hold the arm).
+    """
+    points = {'holding': HOLDING_LINE, 'corner': CORNER_PATH,
+              **SEVERAL}[name]
+    path = path_from_points(np.array(points, dtype=float))
+    options = replace(FAST, grid_points=planner.RANK_GRID_POINTS)
+    grid = path.grid(planner.RANK_GRID_POINTS)
+    if name == 'corner':
+        assert len(grid.stop_nodes) == 2
+    built = {}
+    for branch in branch_names(ROBOT):
+        try:
+            built[branch] = JointPath.build(ROBOT, path, grid.s, branch, grid.piece)
+        except TppError:
+            continue
+    assert len(built) >= 2
+    ranking = rank_stacked(ROBOT, grid, {n: b[1] for n, b in built.items()})
+    assert set(ranking.times) | set(ranking.alone) == set(built)
+    for branch in built:
+        try:
+            alone = planner._grid_time(ROBOT, path, options, branch, built[branch])
+        except TppError:
+            assert branch in ranking.alone
+            continue
+        assert branch in ranking.times
+        assert ranking.times[branch] == pytest.approx(alone, rel=1e-9, abs=1e-12)
+    if name == 'holding':
+        assert ranking.alone == ('right_down',)
 
 
 def test_a_branch_that_cannot_hold_the_arm_falls_through():

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from tpp_ros import plan_cache
+from tpp_ros.branch_ranking import rank_stacked
 from tpp_ros.errors import ErrorKind, HoldingError, NoProfileOnGrid, TppError
 from tpp_ros.joint_path import branch_names, JointPath, JointSamples
 from tpp_ros.path import Path, path_from_points
@@ -653,6 +654,20 @@ def _is_final(error: TppError) -> bool:
     return isinstance(error, HoldingError) or error.kind in _FINAL_KINDS
 
 
+def _stackable(robot, options: PlanOptions) -> bool:
+    """Whether the branches can be ranked in one stacked problem.
+
+    That is: rest to rest, and no drive rows that depend on the joint speeds.
+    """
+    drives = robot.drives is not None and robot.drives.speed_dependent
+    return not drives and not options.start_speed and not options.end_speed
+
+
+def _rank_margin(row_error: float) -> float:
+    """How much a ranking time may overestimate the branch's time on the requested grid."""
+    return min(RANK_MARGIN_MAX, max(RANK_MARGIN_MIN, RANK_ERROR_GAIN * row_error))
+
+
 @dataclass(frozen=True)
 class _Candidate:
     """A branch planned on the requested grid (profile, not yet sampled)."""
@@ -684,9 +699,16 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
             if not _is_final(exc):
                 unsure.append(name)
     rank = rank and len(built) > 1 and full_grid > RANK_GRID_POINTS
-    for name in names:
-        if name in outcomes:
-            continue
+    alone = [name for name in names if name in built]
+    if rank and _stackable(robot, options):
+        # All branches in one phase-plane problem (branch_ranking.py); those it leaves out
+        # (a refusal to word) are ranked alone.
+        ranking = rank_stacked(robot, grid, {name: built[name][1] for name in alone})
+        for name, (cycle_time, row_error) in ranking.times.items():
+            outcomes[name] = BranchOutcome(name, cycle_time, RANK_GRID_POINTS)
+            order.append((cycle_time, _rank_margin(row_error), name))
+        alone = [name for name in alone if name in ranking.alone]
+    for name in alone:
         if not rank:
             order.append((0.0, np.inf, name))
             continue
@@ -694,8 +716,7 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
                                      built[name])
         outcomes[name] = outcome
         if outcome.cycle_time is not None:
-            margin = min(RANK_MARGIN_MAX, max(RANK_MARGIN_MIN, RANK_ERROR_GAIN * row_error))
-            order.append((outcome.cycle_time, margin, name))
+            order.append((outcome.cycle_time, _rank_margin(row_error), name))
         elif not _is_final(outcome.error):
             unsure.append(name)
     order.sort()

@@ -1,0 +1,126 @@
+"""Rank IK branches by their cycle time on a coarse grid, all in one phase-plane problem.
+
+``auto`` (see :func:`tpp_ros.planner.plan_path`) needs each feasible branch's cycle time on
+the ranking grid before it plans the fastest on the requested one. Planned one by one, each
+branch pays the fixed cost of every stage (numpy calls on short arrays: on 101 nodes a
+ranking plan costs about as much as a full one on 1001). Here the branches' joint paths are
+laid end to end along one longer grid instead:
+
+    segment b covers s in [b L, (b + 1) L]  (L the path length, b = 0 .. B-1)
+
+with the arm at rest at both ends of every segment (the motions are rest to rest) and a
+zero-length interval joining one segment's last node to the next one's first. A node of
+segment b carries branch b's m, b, g (Eq. 21) for every joint, so each node's torque rows
+are exactly those of its own branch; the joining interval only says x is continuous, and x
+is 0 on both of its nodes. The time-optimal profile of the stacked problem is therefore,
+segment by segment, each branch's own profile (the sweeps stop at zero at every segment end:
+nothing carries over), and the reduced dynamics, the constraint rows and the phase plane run
+once for all branches. ``test/test_branches.py`` checks that every branch's stacked time
+equals its time planned alone.
+
+A segment the stacked problem cannot take (the arm cannot be held at rest somewhere on it,
+its grid admits no profile, its time is not finite) is left out and reported, to be ranked
+alone, where the refusal is made and worded as for any plan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from tpp_ros.errors import NoProfileOnGrid
+from tpp_ros.joint_path import _UNBATCHED
+from tpp_ros.planning.accuracy import interval_error
+from tpp_ros.planning.constraints import build_constraints, ConstraintRows
+from tpp_ros.planning.grid import Grid
+from tpp_ros.planning.phase_plane import time_optimal_profile
+
+
+@dataclass(frozen=True)
+class StackedRanking:
+    """What :func:`rank_stacked` found.
+
+    ``times`` maps a branch name to (cycle time on the grid, the largest row error between
+    its nodes, see ``planning/accuracy.py``); ``alone`` lists the branches the stacked
+    problem left out (rank them one by one).
+    """
+
+    times: dict
+    alone: tuple
+
+
+def stacked_samples(samples: list) -> tuple:
+    """Return q, q', q'' (B N, n) and the frames of the samples laid end to end."""
+    first = samples[0].chain
+    frames = type(first)(**{
+        name: (getattr(first, name) if name in _UNBATCHED else
+               np.concatenate([getattr(x.chain, name) for x in samples], axis=-1))
+        for name in first.__dataclass_fields__})
+    return (np.concatenate([x.q for x in samples]), np.concatenate([x.dq for x in samples]),
+            np.concatenate([x.ddq for x in samples]), frames)
+
+
+def rank_stacked(robot, grid: Grid, samples: dict) -> StackedRanking:
+    """Cycle time and row error of every branch's joint path on ``grid``, rest to rest.
+
+    ``samples`` maps a branch name to its :class:`~tpp_ros.joint_path.JointSamples` on the
+    grid's nodes. Speed-independent limits only (the drive rows are planned alone).
+    """
+    names = list(samples)
+    q, dq, ddq, frames = stacked_samples([samples[name] for name in names])
+    m, b, g = robot.kinematics.reduced_dynamics(q, dq, ddq, fr=frames)
+    per_node = len(grid.s)
+    segment = np.repeat(np.arange(len(names)), per_node)
+    rows = build_constraints(np.tile(grid.s, len(names)), m, b, g, robot.torque_min,
+                             robot.torque_max, robot.joint_names, dq=dq, ddq=ddq,
+                             velocity_max=robot.velocity_max,
+                             acceleration_max=robot.acceleration_max)
+    # The arm held at rest: the refusal is the phase plane's (worded there), alone.
+    excess = np.maximum(rows.g - rows.hi, rows.lo - rows.g).max(axis=1)
+    held = np.ones(len(names), dtype=bool)
+    held[segment[excess > 0.0]] = False
+    keep = list(np.flatnonzero(held))
+    alone = [names[k] for k in np.flatnonzero(~held)]
+    times = {}
+    while keep:
+        try:
+            found = _solve(rows, grid, keep)
+        except NoProfileOnGrid as exc:
+            # Leave out the segments whose grid admits no profile, plan the rest together.
+            bad = set(int(k) for k in np.asarray(exc.intervals) // per_node)
+            out = [keep[i] for i in sorted(bad) if i < len(keep)]
+            alone += [names[k] for k in out]
+            keep = [k for k in keep if k not in out]
+            continue
+        for k, (cycle_time, error) in zip(keep, found):
+            if np.isfinite(cycle_time):
+                times[names[k]] = (cycle_time, error)
+            else:
+                alone.append(names[k])
+        break
+    return StackedRanking(times=times, alone=tuple(alone))
+
+
+def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:
+    """Plan the segments ``keep`` of the stacked rows laid end to end; (time, error) each."""
+    per_node = len(grid.s)
+    count = len(keep)
+    nodes = (np.asarray(keep)[:, None] * per_node + np.arange(per_node)).reshape(-1)
+    length = grid.s[-1] - grid.s[0]
+    s = (grid.s[None, :] + length * np.arange(count)[:, None]).reshape(-1)
+    base = per_node * np.arange(count)[:, None]
+    ends = (base + np.array([0, per_node - 1])).reshape(-1)
+    stops = np.concatenate([ends, (base + grid.stop_nodes).reshape(-1)]).astype(int)
+    junctions = np.concatenate([ends, (base + grid.junction_nodes).reshape(-1)]).astype(int)
+    x_cap = rows.x_cap[nodes].copy()
+    x_cap[stops] = 0.0
+    stacked = replace(rows, s=s, c=rows.c[nodes], b=rows.b[nodes], g=rows.g[nodes],
+                      x_cap=x_cap)
+    profile = time_optimal_profile(stacked, corner_nodes=stops, junction_nodes=junctions,
+                                   check_holding=False)
+    # Interval j of segment k is stacked interval k per_node + j; the last of each block
+    # is the zero-length join to the next segment.
+    dt = np.append(profile.time_law.dt, 0.0).reshape(count, per_node)[:, :-1]
+    error = np.append(interval_error(stacked, profile), 0.0).reshape(count, per_node)[:, :-1]
+    return list(zip(dt.sum(axis=1).tolist(), error.max(axis=1).tolist()))
