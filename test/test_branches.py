@@ -121,8 +121,8 @@ CORNER_PATH = [[0.5, -0.05, 0.3], [0.55, 0.0, 0.35], [0.55, 0.1, 0.4], [0.5, 0.1
 def test_the_stacked_ranking_equals_each_branch_ranked_alone(name):
     """All branches in one phase-plane problem give each branch's own time and row error.
 
-    The branches are laid end to end (branch_ranking.py); a branch the stacked problem
-    leaves out is one that, ranked alone, is refused (here: cannot hold the arm).
+    The branches are laid end to end (branch_ranking.py); a branch that cannot hold the arm
+    is refused as it is alone (the same HoldingError, the same words).
     """
     points = {'holding': HOLDING_LINE, 'corner': CORNER_PATH,
               **SEVERAL}[name]
@@ -139,17 +139,21 @@ def test_the_stacked_ranking_equals_each_branch_ranked_alone(name):
             continue
     assert len(built) >= 2
     ranking = rank_stacked(ROBOT, grid, {n: b[1] for n, b in built.items()})
-    assert set(ranking.times) | set(ranking.alone) == set(built)
+    assert set(ranking.times) | set(ranking.refused) | set(ranking.alone) == set(built)
     for branch in built:
         try:
             alone = planner._grid_time(ROBOT, path, options, branch, built[branch])
-        except TppError:
-            assert branch in ranking.alone
+        except TppError as exc:
+            if branch in ranking.refused:
+                assert type(ranking.refused[branch]) is type(exc)
+                assert ranking.refused[branch].describe() == exc.describe()
+            else:
+                assert branch in ranking.alone
             continue
         assert branch in ranking.times
         assert ranking.times[branch] == pytest.approx(alone, rel=1e-9, abs=1e-12)
     if name == 'holding':
-        assert ranking.alone == ('right_down',)
+        assert list(ranking.refused) == ['right_down'] and not ranking.alone
 
 
 def test_a_branch_that_cannot_hold_the_arm_falls_through():

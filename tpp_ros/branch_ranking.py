@@ -18,9 +18,10 @@ nothing carries over), and the reduced dynamics, the constraint rows and the pha
 once for all branches. ``test/test_branches.py`` checks that every branch's stacked time
 equals its time planned alone.
 
-A segment the stacked problem cannot take (the arm cannot be held at rest somewhere on it,
-its grid admits no profile, its time is not finite) is left out and reported, to be ranked
-alone, where the refusal is made and worded as for any plan.
+A branch on which the arm cannot be held at rest somewhere is refused with the phase
+plane's own HoldingError, worded on its rows alone. A segment the stacked problem cannot
+take otherwise (its grid admits no profile, its time is not finite) is left out and
+reported, to be ranked alone, where the refusal is made and worded as for any plan.
 """
 
 from __future__ import annotations
@@ -29,11 +30,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tpp_ros.errors import NoProfileOnGrid
+from tpp_ros.errors import NoProfileOnGrid, TppError
 from tpp_ros.joint_path import _UNBATCHED
 from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
 from tpp_ros.planning.grid import Grid
+from tpp_ros.planning.phase_plane import _check_holding as check_holding
 from tpp_ros.planning.phase_plane import time_optimal_profile
 
 
@@ -42,11 +44,14 @@ class StackedRanking:
     """What :func:`rank_stacked` found.
 
     ``times`` maps a branch name to (cycle time on the grid, the largest row error between
-    its nodes, see ``planning/accuracy.py``); ``alone`` lists the branches the stacked
-    problem left out (rank them one by one).
+    its nodes, see ``planning/accuracy.py``); ``refused`` a branch name to the TppError that
+    refuses it on any grid (the arm cannot be held at rest on it: the phase plane's own
+    HoldingError); ``alone`` lists the branches the stacked problem left out (rank them one
+    by one).
     """
 
     times: dict
+    refused: dict
     alone: tuple
 
 
@@ -76,12 +81,21 @@ def rank_stacked(robot, grid: Grid, samples: dict) -> StackedRanking:
                              robot.torque_max, robot.joint_names, dq=dq, ddq=ddq,
                              velocity_max=robot.velocity_max,
                              acceleration_max=robot.acceleration_max)
-    # The arm held at rest: the refusal is the phase plane's (worded there), alone.
+    # Where the arm cannot be held at rest the branch is refused on every grid, with the
+    # phase plane's own HoldingError (worded on the branch's rows alone).
     excess = np.maximum(rows.g - rows.hi, rows.lo - rows.g).max(axis=1)
     held = np.ones(len(names), dtype=bool)
     held[segment[excess > 0.0]] = False
+    refused = {}
+    for k in np.flatnonzero(~held):
+        nodes = slice(k * per_node, (k + 1) * per_node)
+        try:
+            check_holding(replace(rows, s=grid.s, c=rows.c[nodes], b=rows.b[nodes],
+                                  g=rows.g[nodes], x_cap=rows.x_cap[nodes]))
+        except TppError as exc:
+            refused[names[k]] = exc
     keep = list(np.flatnonzero(held))
-    alone = [names[k] for k in np.flatnonzero(~held)]
+    alone = [names[k] for k in np.flatnonzero(~held) if names[k] not in refused]
     times = {}
     while keep:
         try:
@@ -99,7 +113,7 @@ def rank_stacked(robot, grid: Grid, samples: dict) -> StackedRanking:
             else:
                 alone.append(names[k])
         break
-    return StackedRanking(times=times, alone=tuple(alone))
+    return StackedRanking(times=times, refused=refused, alone=tuple(alone))
 
 
 def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:

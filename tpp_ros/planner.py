@@ -707,6 +707,8 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
         for name, (cycle_time, row_error) in ranking.times.items():
             outcomes[name] = BranchOutcome(name, cycle_time, RANK_GRID_POINTS)
             order.append((cycle_time, _rank_margin(row_error), name))
+        for name, error in ranking.refused.items():
+            outcomes[name] = BranchOutcome(name, None, RANK_GRID_POINTS, error=error)
         alone = [name for name in alone if name in ranking.alone]
     for name in alone:
         if not rank:
