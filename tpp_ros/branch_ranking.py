@@ -31,12 +31,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tpp_ros.errors import NoProfileOnGrid, TppError
-from tpp_ros.joint_path import _UNBATCHED
+from tpp_ros.joint_path import _UNBATCHED, JointPath, JointSamples, task_dim, task_of, \
+    TaskSamples
 from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
 from tpp_ros.planning.grid import Grid
 from tpp_ros.planning.phase_plane import _check_holding as check_holding
 from tpp_ros.planning.phase_plane import time_optimal_profile
+from tpp_ros.robot.robot_kinematics import require_task
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,79 @@ class StackedRanking:
     times: dict
     refused: dict
     alone: tuple
+
+
+def build_branches(robot, path, grid: Grid, names) -> tuple:
+    """Build every branch of ``names`` on the grid's nodes: (built, failures).
+
+    ``built`` maps a name to (JointPath, JointSamples), ``failures`` a name to its TppError.
+    The same as :meth:`JointPath.build` for each branch on its own, with the work that does
+    not depend on the branch done once: the task path is evaluated once, and the frames,
+    Jacobians, singular values and q', q'' (Eq. 20) of all branches that fit the limits are
+    computed in one pass over their nodes laid end to end. A branch the kinematics' own
+    ``auto`` order leaves out (a closed-form branch with no solution somewhere) is built
+    alone, for its refusal.
+    """
+    kin = robot.kinematics
+    dim = task_dim(path)
+    s, piece = grid.s, grid.piece
+    built, failures, fitted = {}, {}, {}
+    try:
+        require_task(kin, dim, f'{robot.source}: ' if robot.source else '')
+        task = task_of(path, s, piece)
+        for name, q in kin.candidates(task, s, 'auto'):
+            if name not in names:
+                continue
+            q, problem = kin.fit_branch(s, q)
+            if problem is None:
+                fitted[name] = q
+            else:
+                failures[name] = problem
+    except TppError:
+        fitted, failures = {}, {}        # every branch alone, each with its own refusal
+    if fitted:
+        order = list(fitted)
+        per_node = len(s)
+        q = np.concatenate([fitted[name] for name in order])
+        frames = kin.frames(q)
+        J = kin.task_jacobian(frames, dim)
+        sv = kin.smallest_singular_value(J)
+        tiled = TaskSamples(*(None if x is None else np.concatenate([x] * len(order))
+                              for x in task))
+        try:
+            # A singular branch's q', q'' are not finite; it is refused just below.
+            with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+                samples = JointPath(robot, path, order[0], s, fitted[order[0]])._derivatives(
+                    np.tile(s, len(order)), tiled, q, frames, J)
+        except np.linalg.LinAlgError:
+            order = []                   # an exactly singular Jacobian: each branch alone
+        for k, name in enumerate(order):
+            nodes = slice(k * per_node, (k + 1) * per_node)
+            joint_path = JointPath(robot, path, name, s, fitted[name])
+            problem = joint_path._singularity(s, piece, sv[nodes], J[..., nodes])
+            if problem is None:
+                built[name] = (joint_path, _segment(samples, nodes, s))
+            else:
+                failures[name] = problem
+    for name in names:
+        if name not in built and name not in failures:
+            try:
+                built[name] = JointPath.build(robot, path, s, name, piece)
+            except TppError as exc:
+                failures[name] = exc
+    return built, failures
+
+
+def _segment(samples: JointSamples, nodes: slice, s: np.ndarray) -> JointSamples:
+    """Return the samples of one branch out of the stacked ones (its nodes ``nodes``)."""
+    frames = samples.chain
+    chain = type(frames)(**{
+        name: (getattr(frames, name) if name in _UNBATCHED else getattr(frames, name)[..., nodes])
+        for name in frames.__dataclass_fields__})
+    return replace(samples, s=s, chain=chain, **{
+        name: getattr(samples, name)[nodes] for name in
+        ('p', 'p_s', 'p_ss', 'q', 'dq', 'ddq', 'x_s', 'x_ss', 'R')
+        if getattr(samples, name) is not None})
 
 
 def stacked_samples(samples: list) -> tuple:

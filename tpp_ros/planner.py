@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from tpp_ros import plan_cache
-from tpp_ros.branch_ranking import rank_stacked
+from tpp_ros.branch_ranking import build_branches, rank_stacked
 from tpp_ros.errors import ErrorKind, HoldingError, NoProfileOnGrid, TppError
 from tpp_ros.joint_path import branch_names, JointPath, JointSamples
 from tpp_ros.path import Path, path_from_points
@@ -687,16 +687,14 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
     outcomes = {}
     order = []                      # (ranking time, margin, name): plan in this order
     unsure = []                     # refused on the ranking grid for a grid-dependent reason
-    built = {}
     # The joint paths on the ranking grid first (cheap): a branch that cannot follow the
     # path is out; if only one can, it needs no ranking.
     grid = path.grid(min(RANK_GRID_POINTS, full_grid))
+    built, failures = build_branches(robot, path, grid, names)
     for name in names:
-        try:
-            built[name] = JointPath.build(robot, path, grid.s, name, grid.piece)
-        except TppError as exc:
-            outcomes[name] = BranchOutcome(name, None, grid.requested, error=exc)
-            if not _is_final(exc):
+        if name in failures:
+            outcomes[name] = BranchOutcome(name, None, grid.requested, error=failures[name])
+            if not _is_final(failures[name]):
                 unsure.append(name)
     rank = rank and len(built) > 1 and full_grid > RANK_GRID_POINTS
     alone = [name for name in names if name in built]
