@@ -21,7 +21,7 @@ import pytest
 from tpp_ros import paper
 from tpp_ros import planner
 from tpp_ros.approach import ApproachedPlan, JointLine, plan_approach
-from tpp_ros.branch_ranking import rank_stacked
+from tpp_ros.branch_ranking import build_branches, rank_stacked
 from tpp_ros.errors import HoldingError, TppError
 from tpp_ros.joint_path import branch_names, JointPath
 from tpp_ros.path import path_from_points
@@ -154,6 +154,33 @@ def test_the_stacked_ranking_equals_each_branch_ranked_alone(name):
         assert ranking.times[branch] == pytest.approx(alone, rel=1e-9, abs=1e-12)
     if name == 'holding':
         assert list(ranking.refused) == ['right_down'] and not ranking.alone
+
+
+@pytest.mark.parametrize('name', ['line_four_branches', 'bezier_left_up_slow', 'paper',
+                                  'unreachable'])
+def test_the_branches_built_together_equal_each_built_alone(name):
+    """build_branches gives each branch's JointPath.build samples, or its refusal."""
+    points = {'paper': paper.CONTROL_POINTS.tolist(),
+              'unreachable': [[0.0, 0.0, 0.9], [0.0, 0.05, 0.9]], **SEVERAL}[name]
+    path = path_from_points(np.array(points, dtype=float))
+    grid = path.grid(planner.RANK_GRID_POINTS)
+    names = branch_names(ROBOT)
+    built, failures = build_branches(ROBOT, path, grid, names)
+    assert set(built) | set(failures) == set(names) and not set(built) & set(failures)
+    for branch in names:
+        try:
+            joint_path, alone = JointPath.build(ROBOT, path, grid.s, branch, grid.piece)
+        except TppError as exc:
+            assert failures[branch].describe() == exc.describe()
+            continue
+        together = built[branch][1]
+        assert built[branch][0].branch == branch
+        for field in ('s', 'p', 'q', 'dq', 'ddq'):
+            np.testing.assert_allclose(getattr(together, field), getattr(alone, field),
+                                       rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(together.chain.o, alone.chain.o, rtol=0, atol=1e-12)
+    if name == 'paper':
+        assert list(built) == ['right_up']
 
 
 def test_a_branch_that_cannot_hold_the_arm_falls_through():
