@@ -678,9 +678,13 @@ class _Candidate:
     travel: float
 
 
-def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
-    """``auto``: plan the fastest feasible branch of ``names`` (see :func:`plan_path`)."""
-    clock = time.perf_counter()
+def _rank_branches(robot, path, options: PlanOptions, names):
+    """Rank the branches of ``names`` on RANK_GRID_POINTS intervals (see :func:`plan_path`).
+
+    Returns (outcomes by name, the ranking grid, (ranking time, margin, name) in the order
+    to plan them, the names refused on the ranking grid for a reason another grid may not
+    share).
+    """
     full_grid = options.grid_points
     rank = (path.grid(full_grid).node_count
             > RANK_FULL_BELOW * path.grid(RANK_GRID_POINTS).node_count)
@@ -720,6 +724,19 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
         elif not _is_final(outcome.error):
             unsure.append(name)
     order.sort()
+    return outcomes, grid, tuple(order), tuple(unsure)
+
+
+def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
+    """``auto``: plan the fastest feasible branch of ``names`` (see :func:`plan_path`)."""
+    clock = time.perf_counter()
+    full_grid = options.grid_points
+    # A repeated request (the same robot, path and options) reuses its ranking.
+    key = (f'ranking|{",".join(names)}|{options.orientation}|{options.start_speed!r}|'
+           f'{options.end_speed!r}|{RANK_GRID_POINTS}')
+    ranked = plan_cache.initial_state(robot, path, full_grid, key,
+                                      lambda: _rank_branches(robot, path, options, names))
+    outcomes, order, unsure = dict(ranked[0]), list(ranked[2]), list(ranked[3])
     ranking_ms = (time.perf_counter() - clock) * 1e3
     planned = {}
     best = np.inf
