@@ -57,10 +57,13 @@ class StackedRanking:
     alone: tuple
 
 
-def build_branches(robot, path, grid: Grid, names) -> tuple:
+def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
     """Build every branch of ``names`` on the grid's nodes: (built, failures).
 
     ``built`` maps a name to (JointPath, JointSamples), ``failures`` a name to its TppError.
+    With ``lone=False`` a branch that is the only one inside the joint limits is not
+    evaluated further (there is nothing to rank it against: its value in ``built`` is None,
+    and its own plan checks it).
     The same as :meth:`JointPath.build` for each branch on its own, with the work that does
     not depend on the branch done once: the task path is evaluated once, and the frames,
     Jacobians, singular values and q', q'' (Eq. 20) of all branches that fit the limits are
@@ -85,6 +88,9 @@ def build_branches(robot, path, grid: Grid, names) -> tuple:
                 failures[name] = problem
     except TppError:
         fitted, failures = {}, {}        # every branch alone, each with its own refusal
+    if not lone and len(fitted) == 1 and len(failures) == len(names) - 1:
+        built = dict.fromkeys(fitted)
+        fitted = {}
     if fitted:
         order = list(fitted)
         per_node = len(s)

@@ -694,7 +694,7 @@ def _rank_branches(robot, path, options: PlanOptions, names):
     # The joint paths on the ranking grid first (cheap): a branch that cannot follow the
     # path is out; if only one can, it needs no ranking.
     grid = path.grid(min(RANK_GRID_POINTS, full_grid))
-    built, failures = build_branches(robot, path, grid, names)
+    built, failures = build_branches(robot, path, grid, names, lone=False)
     for name in names:
         if name in failures:
             outcomes[name] = BranchOutcome(name, None, grid.requested, error=failures[name])
