@@ -22,7 +22,7 @@ from tpp_ros.planning.phase_plane import PhasePlaneProfile
 
 def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
     """|f''| at the nodes (K+1, R) by divided differences; 0 next to zero-length intervals."""
-    h = np.diff(s)
+    h = s[1:] - s[:-1]
     out = np.zeros_like(f)
     ok = (h[:-1] > 0.0) & (h[1:] > 0.0)
     hl, hr = np.where(ok, h[:-1], 1.0), np.where(ok, h[1:], 1.0)
@@ -35,18 +35,17 @@ def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
 def interval_error(rows: ConstraintRows, profile: PhasePlaneProfile) -> np.ndarray:
     """Estimated largest deviation of any row between the nodes of each interval, (K,)."""
     s = rows.s
-    h = np.diff(s)
+    h = s[1:] - s[:-1]
     law = profile.time_law
     x = profile.x
     u_abs = np.maximum(np.abs(law.u_left), np.abs(law.u_right))[:, None]
     x_max = np.maximum(x[:-1], x[1:])[:, None]
-
-    def curvature_term(f):
-        f2 = _second_derivative(f, s)
-        return np.maximum(f2[:-1], f2[1:])
-
-    interp = (curvature_term(rows.c) * u_abs + curvature_term(rows.b) * x_max
-              + curvature_term(rows.g)) * (h * h / 8.0)[:, None]
+    # max |f''| over each interval's two nodes, for c, b and g at once (K, 3R).
+    f2 = _second_derivative(np.concatenate((rows.c, rows.b, rows.g), axis=1), s)
+    curvature = np.maximum(f2[:-1], f2[1:])
+    R = rows.c.shape[1]
+    c2, b2, g2 = curvature[:, :R], curvature[:, R:2 * R], curvature[:, 2 * R:]
+    interp = (c2 * u_abs + b2 * x_max + g2) * (h * h / 8.0)[:, None]
     bulge = (np.abs(law.u_right - law.u_left) * h / 4.0)[:, None] \
         * np.maximum(np.abs(rows.b[:-1]), np.abs(rows.b[1:]))
     # An interval whose quadratic x(s) touches zero inside takes an infinite time: the grid

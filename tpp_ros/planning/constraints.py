@@ -88,6 +88,26 @@ def build_constraints(s, m, b, g, tau_min, tau_max, joint_names, dq=None, ddq=No
                           joint_names=tuple(joint_names))
 
 
+def node_halfplanes(rows: ConstraintRows):
+    """Each row at each node as an upper (A >= 0) and a lower (A <= 0) half-plane A u + B x <= C.
+
+    Returns ``(A, B, C_up), (-A, -B, C_low)``, arrays (R, K+1): numpy reduces fast over a
+    leading short axis, slowly over a trailing one, so the planner keeps the grid last.
+
+    The row lo <= c u + b x + g <= hi is c u + b x <= hi - g and -c u - b x <= g - lo; which of
+    the two bounds u from above depends on the sign of c: A = |c|, B = b sign(c) and C_up the
+    room on that side, C_low the room on the other.
+    """
+    c, b, g = rows.c.T, rows.b.T, rows.g.T          # (R, K+1): the grid is the fast axis
+    room_up = rows.hi[:, None] - g
+    room_down = g - rows.lo[:, None]
+    pos = c >= 0.0
+    A, B = np.abs(c), np.where(pos, b, -b)
+    upper = (A, B, np.where(pos, room_up, room_down))
+    lower = (-A, -B, np.where(pos, room_down, room_up))
+    return upper, lower
+
+
 def largest_admissible(coef, room_up, room_down, zero: float = 0.0):
     """Largest a with ``room_down <= a coef <= room_up``, elementwise (the bound of a row).
 

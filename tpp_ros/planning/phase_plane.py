@@ -52,11 +52,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import functools
 
 import numpy as np
 
 from tpp_ros.errors import ErrorKind, HoldingError, NoProfileOnGrid, TppError
-from tpp_ros.planning.constraints import ConstraintRows
+from tpp_ros.planning.constraints import ConstraintRows, node_halfplanes
 from tpp_ros.planning.time_law import end_accelerations, TimeLaw
 
 _WINDOW = 256        # nodes per vectorised stretch
@@ -148,23 +149,6 @@ class IntervalPolygons:
     mvc: np.ndarray        # (K+1,) x_max(s_k) of Eq. 23
 
 
-def _node_halfplanes(rows: ConstraintRows):
-    """Each row at each node as an upper (A >= 0) and a lower (A <= 0) half-plane A u + B x <= C.
-
-    Arrays are (R, K+1): numpy reduces fast over a leading short axis, slowly over a trailing
-    one, so every array of the planner keeps the grid as its last axis.
-
-    The row lo <= c u + b x + g <= hi is c u + b x <= hi - g and -c u - b x <= g - lo; which of
-    the two bounds u from above depends on the sign of c.
-    """
-    c, b, g = rows.c.T, rows.b.T, rows.g.T          # (R, K+1): the grid is the fast axis
-    lo, hi = rows.lo[:, None], rows.hi[:, None]
-    pos = c >= 0.0
-    upper = (np.abs(c), np.where(pos, b, -b), np.where(pos, hi - g, g - lo))
-    lower = (-np.abs(c), np.where(pos, -b, b), np.where(pos, g - lo, hi - g))
-    return upper, lower
-
-
 def interval_polygons(rows: ConstraintRows, mvc: np.ndarray | None = None) -> IntervalPolygons:
     """Build each interval's polygon by eliminating the accelerations at its two ends.
 
@@ -180,50 +164,55 @@ def interval_polygons(rows: ConstraintRows, mvc: np.ndarray | None = None) -> In
     which is the implicit trapezoidal step x_k+1 = x_k + ds (A_k(x_k) + A_k+1(x_k+1)) with
     both divisions by c multiplied out: zero-inertia points need no special case.
     """
-    ds = np.diff(rows.s)
-    mvc = max_velocity_curve(rows) if mvc is None else mvc
-    (Au, Bu, Cu), (Al, Bl, Cl) = _node_halfplanes(rows)
-    d = ds[None, None, :]
-    ci, cj = Au[:, None, :-1], Au[None, :, 1:]          # |c| at node k (i) and k+1 (j)
-    # Acceleration pairs (i at k, j at k+1): P x_k + Q x_k+1 <= R.
-    P = cj * (d * Bu[:, None, :-1] - ci)
-    Q = ci * (cj + d * Bu[None, :, 1:])
-    R = d * (cj * Cu[:, None, :-1] + ci * Cu[None, :, 1:])
-    fwd_a, fwd_b = _bound(-P, R, Q, +1)
-    bwd_lo_a, bwd_lo_b = _bound(-Q, R, P, -1)
-    # Deceleration pairs (i at k+1, j at k), the same way with the lower half-planes.
-    ci, cj = Au[:, None, 1:], Au[None, :, :-1]
-    P = ci * (cj + d * Bl[None, :, :-1])
-    Q = cj * (d * Bl[:, None, 1:] - ci)
-    R = d * (cj * Cl[:, None, 1:] + ci * Cl[None, :, :-1])
-    bwd_a, bwd_b = _bound(-Q, R, P, +1)
-    fwd_lo_a, fwd_lo_b = _bound(-P, R, Q, -1)
-    K = len(ds)
-    arrays = (fwd_a, fwd_b, fwd_lo_a, fwd_lo_b, bwd_a, bwd_b, bwd_lo_a, bwd_lo_b)
-    flat = [arr.reshape(-1, K) for arr in arrays]
-    return IntervalPolygons(*flat, ds=ds, mvc=mvc)
+    halfplanes = node_halfplanes(rows)
+    mvc = _max_velocity_curve(halfplanes, rows.x_cap) if mvc is None else mvc
+    return _interval_polygons(halfplanes, rows.s[1:] - rows.s[:-1], mvc)
 
 
-def _bound(num_a, num_b, den, sign, tiny=_DIVISION_TINY):
-    """Return (a, b) of value <= a other + b (sign +1, den > 0) or >= (sign -1, den < 0)."""
-    ok = den > tiny if sign > 0 else den < -tiny
-    safe = np.where(ok, den, 1.0)
-    return (np.where(ok, num_a / safe, 0.0),
-            np.where(ok, num_b / safe, np.inf if sign > 0 else -np.inf))
+def _interval_polygons(halfplanes, ds, mvc) -> IntervalPolygons:
+    """:func:`interval_polygons` from the rows' node half-planes (R, K+1) and the steps ds.
 
-
-def _project(Pu, Qu, Ru, Pl, Ql, Rl):
-    """Fourier-Motzkin: eliminate the second variable between upper and lower half-planes.
-
-    Upper half-planes (R_u, K) have Qu >= 0, lower ones (R_l, K) Ql <= 0; returns the upper
-    bound (K,) of the first variable.
+    Written as P x_k + Q x_k+1 <= R, the acceleration pair (i at k, j at k+1) has
+    -P_ij = |c_j'| (|c_i| - ds B_i) and Q_ij = |c_i| (|c_j'| + ds B_j'). The deceleration pair
+    (i at k+1, j at k) has, to the last bit, the coefficients -Q_ji of x_k+1 and -P_ji of x_k
+    (only its right-hand side, made of the lower half-planes' C, differs): so the four
+    families of bounds share two products and six divisions. Where a pair's coefficient of
+    the bounded value is not positive (below _DIVISION_TINY) the pair bounds nothing.
     """
-    coef = Pu[:, None] * (-Ql[None]) + Pl[None] * Qu[:, None]
-    rhs = Ru[:, None] * (-Ql[None]) + Rl[None] * Qu[:, None]
-    size = np.abs(Pu[:, None] * Ql[None]) + np.abs(Pl[None] * Qu[:, None])
-    pos = coef > _PARALLEL_TOL * size
-    bound = np.where(pos, rhs / np.where(pos, coef, 1.0), np.inf)
-    return bound.reshape(-1, coef.shape[-1]).min(axis=0)
+    (A, B, C_up), (_, _, C_low) = halfplanes
+    A0, A1 = A[:, :-1], A[:, 1:]                         # |c| at node k and at node k+1
+    dB0, dB1 = ds * B[:, :-1], ds * B[:, 1:]
+    minus_P = A1[None, :, :] * (A0 - dB0)[:, None, :]    # (R, R, K): pair (i at k, j at k+1)
+    Q = A0[:, None, :] * (A1 + dB1)[None, :, :]
+    R_up = ds * (A1[None, :, :] * C_up[:, None, :-1] + A0[:, None, :] * C_up[None, :, 1:])
+    R_low = ds * (A1[None, :, :] * C_low[:, None, :-1] + A0[:, None, :] * C_low[None, :, 1:])
+    # Divide everywhere (one call per array is far cheaper than a masked division) and
+    # overwrite the few pairs that bound nothing.
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        fwd_a, fwd_b, fwd_lo_b = minus_P / Q, R_up / Q, -(R_low / Q)
+        bwd_a, bwd_b, bwd_lo_b = Q / minus_P, R_low / minus_P, -(R_up / minus_P)
+    for den, arrays in ((Q, (fwd_a, fwd_b, fwd_lo_b)), (minus_P, (bwd_a, bwd_b, bwd_lo_b))):
+        void = ~(den > _DIVISION_TINY)
+        if void.any():
+            for arr, nothing in zip(arrays, (0.0, np.inf, -np.inf)):
+                arr[void] = nothing
+    K = len(ds)
+    # The lower bounds only ever enter a minimum or maximum over the pairs, so they may keep
+    # the transposed pair order; the backward steps are swept pair by pair, in the order of
+    # the deceleration pairs (i at k+1, j at k).
+    bwd_a_pairs = np.ascontiguousarray(bwd_a.transpose(1, 0, 2)).reshape(-1, K)
+    bwd_b_pairs = np.ascontiguousarray(bwd_b.transpose(1, 0, 2)).reshape(-1, K)
+    return IntervalPolygons(fwd_a=fwd_a.reshape(-1, K), fwd_b=fwd_b.reshape(-1, K),
+                            fwd_lo_a=fwd_a.reshape(-1, K), fwd_lo_b=fwd_lo_b.reshape(-1, K),
+                            bwd_a=bwd_a_pairs, bwd_b=bwd_b_pairs,
+                            bwd_lo_a=bwd_a.reshape(-1, K), bwd_lo_b=bwd_lo_b.reshape(-1, K),
+                            ds=ds, mvc=mvc)
+
+
+@functools.lru_cache(maxsize=16)
+def _row_pairs(count: int):
+    """Row indices (i, j) of every unordered pair i < j of ``count`` rows (cached: a few)."""
+    return np.triu_indices(count, 1)
 
 
 def max_velocity_curve(rows: ConstraintRows) -> np.ndarray:
@@ -233,9 +222,30 @@ def max_velocity_curve(rows: ConstraintRows) -> np.ndarray:
     largest x for which they do. Computed division-free (Fourier-Motzkin on the pairs of rows)
     so that zero-inertia points, where Eq. 23 divides by m_i = 0, need no special case.
     """
-    (Au, Bu, Cu), (Al, Bl, Cl) = _node_halfplanes(rows)
-    upper = _project(Bu, Au, Cu, Bl, Al, Cl)
-    return np.minimum(upper, rows.x_cap)
+    return _max_velocity_curve(node_halfplanes(rows), rows.x_cap)
+
+
+def _max_velocity_curve(halfplanes, x_cap) -> np.ndarray:
+    """:func:`max_velocity_curve` from the node half-planes (R, K+1).
+
+    Row i's upper bound on u (|c_i| u <= C_i - B_i x) and row j's lower one (-|c_j| u <=
+    C'_j + B_j x) overlap while (B_i |c_j| - B_j |c_i|) x <= C_i |c_j| + C'_j |c_i|: a bound
+    on x where that coefficient is positive (beyond the rounding of its two products). The
+    pair (j, i) has the same coefficient negated, so each unordered pair {i, j} bounds x at
+    most once: by the ordered pair whose coefficient is positive.
+    """
+    (A, B, C_up), (_, _, C_low) = halfplanes
+    R = len(A)
+    i, j = _row_pairs(R)
+    BiAj, BjAi = B[i] * A[j], B[j] * A[i]
+    coef = BiAj - BjAi                           # pair (i, j); pair (j, i) has -coef
+    size = np.abs(BiAj) + np.abs(BjAi)
+    rhs = np.where(coef > 0.0, C_up[i] * A[j] + C_low[j] * A[i], C_up[j] * A[i] + C_low[i] * A[j])
+    bounded = np.abs(coef) > _PARALLEL_TOL * size
+    with np.errstate(divide='ignore', invalid='ignore'):
+        bound = np.where(bounded, rhs / np.abs(coef), np.inf)
+    upper = bound.min(axis=0) if R > 1 else np.full(A.shape[1], np.inf)
+    return np.minimum(upper, x_cap)
 
 
 def _step(a, b, x):
@@ -286,8 +296,14 @@ def _sweep(a, b, cap, x0):
     # Nodes from which the cap itself can be followed to the next node, and the others.
     ride = _step(a, b, finite_cap[:-1]) >= finite_cap[1:] * (1.0 - _ON_CURVE_TOL)
     leave = np.flatnonzero(~ride)
+    # What each stretch tests, once for all the nodes: whether x is on the cap, whether a
+    # step is above it, and which steps suit the cumulative product (it is only well
+    # conditioned for steps near the identity; they leave it near zero-inertia points).
+    on_cap = cap * (1.0 - _ON_CURVE_TOL)
+    above_cap = cap * (1.0 + _REL_TOL) + _ON_CURVE_TOL * (1.0 + x0)
+    suited = (a > _SLOPE_RANGE[0]) & (a < _SLOPE_RANGE[1]) & np.isfinite(b)
     while k < K:
-        if x >= cap[k] * (1.0 - _ON_CURVE_TOL) and ride[k]:
+        if x >= on_cap[k] and ride[k]:
             j = leave[np.searchsorted(leave, k)] if leave.size and leave[-1] >= k else K
             out.append(cap[k + 1:j + 1])
             k, x = j, float(cap[j])
@@ -295,17 +311,15 @@ def _sweep(a, b, cap, x0):
         vals = a[:, k] * x + b[:, k]
         h = int(np.argmin(vals))
         W = min(K - k, _WINDOW)
-        ah, bh = a[h, k:k + W], b[h, k:k + W]
-        # The cumulative product is only well conditioned for steps near the identity (they
-        # leave it near zero-inertia points): a stretch ends before the first that is not.
-        unsuited = ~((ah > _SLOPE_RANGE[0]) & (ah < _SLOPE_RANGE[1]) & np.isfinite(bh))
-        if unsuited.any():
-            W = int(np.argmax(unsuited))
+        # A stretch ends before the first step that does not suit the cumulative product.
+        fit = suited[h, k:k + W]
+        if not fit.all():
+            W = int(np.argmin(fit))
         if W == 0:
-            seq = np.array([vals[h]])
+            seq = vals[h:h + 1]
             W = 1
         else:
-            ah, bh = ah[:W], bh[:W]
+            ah, bh = a[h, k:k + W], b[h, k:k + W]
             Pc = np.cumprod(ah)
             seq = Pc * (x + np.cumsum(bh / Pc))
             # Keep the stretch while the same half-plane stays the binding one.
@@ -316,11 +330,10 @@ def _sweep(a, b, cap, x0):
                 i = int(np.argmax(off))
                 seq = np.concatenate((seq[:i], true[i:i + 1]))
                 W = i + 1
-        capw = cap[k + 1:k + 1 + W]
-        above = seq > capw * (1.0 + _REL_TOL) + _ON_CURVE_TOL * (1.0 + x0)
+        above = seq > above_cap[k + 1:k + 1 + W]
         if above.any():
             W = int(np.argmax(above)) + 1
-            seq = np.minimum(seq[:W], capw[:W])
+            seq = np.minimum(seq[:W], cap[k + 1:k + 1 + W])
         out.append(seq)
         k += W
         x = float(seq[-1])
@@ -329,11 +342,17 @@ def _sweep(a, b, cap, x0):
 
 def interval_violation(poly: IntervalPolygons, x: np.ndarray) -> np.ndarray:
     """Largest excess of each interval's constraints at (x_k, x_k+1), relative to x."""
+    return _interval_violation(poly, x, _step(poly.fwd_a, poly.fwd_b, x[:-1]),
+                               _step(poly.bwd_a, poly.bwd_b, x[1:]))
+
+
+def _interval_violation(poly, x, fwd, bwd):
+    """:func:`interval_violation` given the steps fwd (from x_k) and bwd (from x_k+1), (K,)."""
     x0, x1 = x[:-1], x[1:]
     excess = np.maximum.reduce([
-        x1 - _step(poly.fwd_a, poly.fwd_b, x0),
+        x1 - fwd,
         _step_lo(poly.fwd_lo_a, poly.fwd_lo_b, x0) - x1,
-        x0 - _step(poly.bwd_a, poly.bwd_b, x1),
+        x0 - bwd,
         _step_lo(poly.bwd_lo_a, poly.bwd_lo_b, x1) - x0,
         x0 - poly.mvc[:-1], x1 - poly.mvc[1:], -x0, -x1])
     return excess / (1.0 + np.maximum(x0, x1))
@@ -354,8 +373,9 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                        'increasing order')
     if check_holding:
         _check_holding(rows)
-    mvc = max_velocity_curve(rows)
-    poly = interval_polygons(rows, mvc)
+    halfplanes = node_halfplanes(rows)
+    mvc = _max_velocity_curve(halfplanes, rows.x_cap)
+    poly = _interval_polygons(halfplanes, s[1:] - s[:-1], mvc)
     X = grid_velocity_curve(poly, mvc)
     for value, k, name in ((x_start, 0, 'start'), (x_end, K, 'end')):
         if value > X[k] * (1.0 + _REL_TOL) + _ON_CURVE_TOL:
@@ -372,7 +392,10 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     # Forward integration with maximum acceleration, never above that curve: where it meets
     # it, the profile switches from acceleration to deceleration.
     env = _sweep(poly.fwd_a, poly.fwd_b, controllable, X[0])
-    violation = interval_violation(poly, env)
+    # Largest x_k+1 that maximum acceleration reaches from x_k, and largest x_k from which
+    # maximum deceleration reaches x_k+1: the accuracy check and the switching points use both.
+    fwd, bwd = _step(poly.fwd_a, poly.fwd_b, env[:-1]), _step(poly.bwd_a, poly.bwd_b, env[1:])
+    violation = _interval_violation(poly, env, fwd, bwd)
     if violation.max() > _VIOLATION_TOL:
         bad = np.flatnonzero(violation > _VIOLATION_TOL)
         raise NoProfileOnGrid('no admissible velocity profile found (the limits are too '
@@ -387,9 +410,9 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
         bad = np.flatnonzero(stuck)
         raise NoProfileOnGrid('the arm cannot move off this point within its limits', s=s,
                               intervals=bad, excess=np.ones(len(bad)))
-    u_left, u_right = end_accelerations(rows, env)
+    u_left, u_right = end_accelerations(rows, env, halfplanes)
     law = TimeLaw.from_profile(s, env, u_left, u_right)
-    points = _classify(poly, rows, env, X, corner_nodes, junction_nodes)
+    points = _classify(rows, env, X, fwd, bwd, poly.ds, corner_nodes, junction_nodes)
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
                              controllable=controllable, switching_points=points)
 
@@ -422,49 +445,54 @@ def _curve_kind(rows, k, X, corner, junction):
     return 'tangent'
 
 
-def _classify(poly, rows, x, X, corner_nodes, junction_nodes):
+#: What an interval of the profile does (see :func:`_classify`): maximum acceleration,
+#: maximum deceleration, both (on the maximum-velocity curve) or neither.
+_NEITHER, _ACC, _DEC, _BOTH = 0, 1, 2, 3
+
+
+def _classify(rows, x, X, fwd, bwd, ds, corner_nodes, junction_nodes):
     """Find the switching points of the final profile from what each interval does.
 
-    An interval is at maximum acceleration (A), maximum deceleration (D), both (on the
-    maximum-velocity curve, B) or neither (N: where a forward and a backward curve meet).
-    A run of A followed by one of D is an acceleration-to-deceleration switch; D followed by A
-    is a switching point on the curve (Eq. 24-25), named by :func:`_curve_kind`.
+    An interval is at maximum acceleration (x_k+1 = ``fwd``, the forward step from x_k:
+    _ACC), maximum deceleration (x_k = ``bwd``, the backward step from x_k+1: _DEC), both
+    (or on the maximum-velocity curve: _BOTH) or neither (_NEITHER: where a forward and a
+    backward curve meet). A run of _ACC followed by one of _DEC is an
+    acceleration-to-deceleration switch; _DEC followed by _ACC is a switching point on the
+    curve (Eq. 24-25), named by :func:`_curve_kind`.
     """
     corner = set(int(k) for k in corner_nodes)
     junction = set(int(k) for k in junction_nodes)
-    fwd = _step(poly.fwd_a, poly.fwd_b, x[:-1])
-    bwd = _step(poly.bwd_a, poly.bwd_b, x[1:])
     tol = _REL_TOL * (1.0 + x)
     acc = x[1:] >= fwd - tol[1:]
     dec = x[:-1] >= bwd - tol[:-1]
-    on_curve = (x[:-1] >= X[:-1] - tol[:-1]) & (x[1:] >= X[1:] - tol[1:])
-    label = np.where((acc & dec) | on_curve, 'B',
-                     np.where(acc, 'A', np.where(dec, 'D', 'N')))
-    idx = np.flatnonzero(poly.ds > 0.0)          # zero-length junction intervals say nothing
+    near_curve = x >= X - tol
+    on_curve = near_curve[:-1] & near_curve[1:]
+    label = np.where(on_curve, _BOTH, _ACC * acc + _DEC * dec)    # acc and dec: _BOTH
+    idx = np.flatnonzero(ds > 0.0)          # zero-length junction intervals say nothing
     lab = label[idx]
     cut = np.flatnonzero(lab[1:] != lab[:-1]) + 1
     first_of = np.concatenate(([0], cut))
     last_of = np.concatenate((cut - 1, [len(lab) - 1]))
     # Runs of equal label: (label, first interval, last interval).
-    runs = [(lab[a], int(idx[a]), int(idx[b])) for a, b in zip(first_of, last_of)]
+    runs = list(zip(lab[first_of].tolist(), idx[first_of].tolist(), idx[last_of].tolist()))
     points = []
-    bangs = [i for i, r in enumerate(runs) if r[0] in 'AD']
+    bangs = [i for i, r in enumerate(runs) if r[0] in (_ACC, _DEC)]
     for i0, i1 in zip(bangs[:-1], bangs[1:]):
         first, last = runs[i0], runs[i1]
         lo_node, hi_node = first[2] + 1, last[1]       # nodes between the two bang arcs
-        ride = [r for r in runs[i0 + 1:i1] if r[0] == 'B'
+        ride = [r for r in runs[i0 + 1:i1] if r[0] == _BOTH
                 and rows.s[r[2] + 1] - rows.s[r[1]] > _RIDE_FRACTION * rows.s[-1]]
         if ride:
             for r in ride:
                 for k in (r[1], r[2] + 1):
                     points.append(SwitchingPoint(float(rows.s[k]),
                                                  _curve_kind(rows, k, X, corner, junction), k))
-        elif first[0] == 'A' and last[0] == 'D':
+        elif first[0] == _ACC and last[0] == _DEC:
             k = (lo_node + hi_node) // 2
             s_mid = 0.5 * (rows.s[lo_node] + rows.s[hi_node]) if hi_node > lo_node \
                 else float(rows.s[lo_node])
             points.append(SwitchingPoint(float(s_mid), 'accel_to_decel', int(k)))
-        elif first[0] == 'D' and last[0] == 'A':
+        elif first[0] == _DEC and last[0] == _ACC:
             window = np.arange(max(lo_node - 1, 0), min(hi_node + 1, len(x) - 1) + 1)
             ratio = np.divide(x[window], X[window], out=np.zeros(len(window)),
                               where=X[window] > 0.0)

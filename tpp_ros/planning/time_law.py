@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpp_ros.planning.constraints import ConstraintRows, largest_admissible
+from tpp_ros.planning.constraints import ConstraintRows, node_halfplanes
 
 #: Gauss-Legendre nodes per interval for the time integral: after the substitution the
 #: integrand is smooth, and 8 nodes give the interval times to rounding (docs/design.md).
@@ -34,31 +34,42 @@ TIME_SOLVE_TOL = 1e-15
 _THETA, _THETA_W = np.polynomial.legendre.leggauss(TIME_QUADRATURE_NODES)
 _THETA = 0.5 * np.pi * (_THETA + 1.0)
 _THETA_W = 0.5 * np.pi * _THETA_W
+#: r = ds (1 - cos theta) / 2 and dr/dtheta = ds sin(theta) / 2 at the nodes, per unit ds
+#: (the halving is exact, so these give the same bits as halving ds r first).
+_R_OF_THETA = 0.5 * (1.0 - np.cos(_THETA))
+_DR_OF_THETA = 0.5 * np.sin(_THETA)
 
 
-def acceleration_bounds(rows: ConstraintRows, x: np.ndarray):
+def acceleration_bounds(rows: ConstraintRows, x: np.ndarray, halfplanes=None):
     """Admissible s_ddot range [D(s, x), A(s, x)] of Eq. 23 at every node for the given x.
 
     Rows with (numerically) zero inertia coefficient bound x, not s_ddot, and are skipped.
+    ``halfplanes`` are the rows' :func:`node_halfplanes`, if already at hand.
     """
-    c, b, g = rows.c.T, rows.b.T, rows.g.T      # (R, K+1): reduce over the short axis first
-    bx = b * x
-    room_up = rows.hi[:, None] - g - bx
-    room_down = rows.lo[:, None] - g - bx
-    upper = largest_admissible(c, room_up, room_down, zero=ZERO_COEFFICIENT)
-    lower = -largest_admissible(-c, room_up, room_down, zero=ZERO_COEFFICIENT)
-    return lower.max(axis=0), upper.min(axis=0)
+    (A, B, C_up), (_, _, C_low) = node_halfplanes(rows) if halfplanes is None else halfplanes
+    # Row i admits -(C_low_i + B_i x) / A_i <= u <= (C_up_i - B_i x) / A_i.
+    Bx = B * x
+    with np.errstate(divide='ignore', invalid='ignore'):
+        upper = (C_up - Bx) / A
+        lower = (C_low + Bx) / A
+    free = A <= ZERO_COEFFICIENT
+    if free.any():
+        upper[free] = np.inf
+        lower[free] = np.inf
+    return -lower.min(axis=0), upper.min(axis=0)
 
 
-def end_accelerations(rows: ConstraintRows, x: np.ndarray):
+def end_accelerations(rows: ConstraintRows, x: np.ndarray, halfplanes=None):
     """Split each interval's x_k+1 - x_k = ds (u^L + u^R) into admissible end accelerations.
 
     u^L must lie in node k's range and u^R in node k+1's. On a bang-bang arc the split is
     forced (both ends saturated); elsewhere the one closest to constant acceleration is used.
+    ``halfplanes`` are the rows' :func:`node_halfplanes`, if already at hand.
     """
-    ds = np.diff(rows.s)
-    D, A = acceleration_bounds(rows, x)
-    total = np.divide(np.diff(x), ds, out=np.zeros_like(ds), where=ds > 0.0)
+    ds = rows.s[1:] - rows.s[:-1]
+    D, A = acceleration_bounds(rows, x, halfplanes)
+    moving = ds > 0.0
+    total = _per_length(x[1:] - x[:-1], ds, moving)
     lo = np.maximum(D[:-1], total - A[1:])
     hi = np.minimum(A[:-1], total - D[1:])
     mid = np.where(lo <= hi, 0.5 * total, 0.5 * (lo + hi))
@@ -66,11 +77,16 @@ def end_accelerations(rows: ConstraintRows, x: np.ndarray):
     # Leaving (or reaching) rest with next to no acceleration at the resting node would take
     # x ~ (s - s_k)^2 and an infinite time; there the curve pins x near zero anyway (the
     # limits leave almost no acceleration), and constant acceleration is used instead.
-    moving = ds > 0.0
     weak_start = moving & (x[:-1] <= 0.0) & (u_left < WEAK_START_SHARE * total)
     weak_stop = moving & (x[1:] <= 0.0) & (total - u_left > WEAK_START_SHARE * total)
     u_left = np.where(weak_start | weak_stop, 0.5 * total, u_left)
     return u_left, total - u_left
+
+
+def _per_length(value, ds, moving):
+    """Divide value by ds on the intervals of positive length; 0 on the zero-length ones."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(moving, value / ds, 0.0)
 
 
 def _quadratic_x(x0, u_left, gamma, r):
@@ -79,11 +95,21 @@ def _quadratic_x(x0, u_left, gamma, r):
 
 def _time_to(x0, u_left, gamma, r):
     """Time to travel r along an interval from its left node, elementwise."""
-    rr = 0.5 * r[..., None] * (1.0 - np.cos(_THETA))
-    dr = 0.5 * r[..., None] * np.sin(_THETA)
-    x = _quadratic_x(x0[..., None], u_left[..., None], gamma[..., None], rr)
+    r = r[..., None]
+    rr = r * _R_OF_THETA
+    dr = r * _DR_OF_THETA
+    # x of the interval's quadratic at rr (as _quadratic_x), (..., nodes).
+    x = (2.0 * u_left)[..., None] * rr
+    x += x0[..., None]
+    curve = gamma[..., None] * rr
+    curve *= rr
+    x += curve
+    np.maximum(x, 0.0, out=x)
     with np.errstate(divide='ignore', invalid='ignore'):
-        f = np.where(dr > 0.0, dr / np.sqrt(x), 0.0)
+        f = dr / np.sqrt(x)
+    still = ~(dr > 0.0)                 # r = 0 (a zero-length interval): no time
+    if still.any():
+        f[still] = 0.0
     return f @ _THETA_W
 
 
@@ -101,8 +127,8 @@ class TimeLaw:
     @classmethod
     def from_profile(cls, s, x, u_left, u_right):
         """Integrate the interval times of the profile (Eq. 26)."""
-        ds = np.diff(s)
-        gamma = np.divide(u_right - u_left, ds, out=np.zeros_like(ds), where=ds > 0.0)
+        ds = s[1:] - s[:-1]
+        gamma = _per_length(u_right - u_left, ds, ds > 0.0)
         dt = _time_to(x[:-1], u_left, gamma, ds)
         return cls(s=s, x=x, u_left=u_left, u_right=u_right, dt=dt,
                    t=np.concatenate(([0.0], np.cumsum(dt))))
