@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 import functools
+import math
 
 import numpy as np
 
@@ -135,6 +136,11 @@ class IntervalPolygons:
     bounds x_k+1 from above and x_k from below; the deceleration pairs bound x_k from above
     and x_k+1 from below. Arrays have shape (r^2, K); b = inf (or -inf) where a pair bounds
     nothing.
+
+    Row h of every array is the pair (i, j) = divmod(h, r) of node k's row i and node k+1's
+    row j. An upper bound and the lower bound of the same pair share their slope (``fwd_a``
+    is ``fwd_lo_a``, ``bwd_a`` is ``bwd_lo_a``): a step and its lower bound at the same x
+    share one product.
     """
 
     fwd_a: np.ndarray      # x_k+1 <= fwd_a x_k + fwd_b      (maximum acceleration)
@@ -197,16 +203,24 @@ def _interval_polygons(halfplanes, ds, mvc) -> IntervalPolygons:
             for arr, nothing in zip(arrays, (0.0, np.inf, -np.inf)):
                 arr[void] = nothing
     K = len(ds)
-    # The lower bounds only ever enter a minimum or maximum over the pairs, so they may keep
-    # the transposed pair order; the backward steps are swept pair by pair, in the order of
-    # the deceleration pairs (i at k+1, j at k).
-    bwd_a_pairs = np.ascontiguousarray(bwd_a.transpose(1, 0, 2)).reshape(-1, K)
-    bwd_b_pairs = np.ascontiguousarray(bwd_b.transpose(1, 0, 2)).reshape(-1, K)
-    return IntervalPolygons(fwd_a=fwd_a.reshape(-1, K), fwd_b=fwd_b.reshape(-1, K),
-                            fwd_lo_a=fwd_a.reshape(-1, K), fwd_lo_b=fwd_lo_b.reshape(-1, K),
-                            bwd_a=bwd_a_pairs, bwd_b=bwd_b_pairs,
-                            bwd_lo_a=bwd_a.reshape(-1, K), bwd_lo_b=bwd_lo_b.reshape(-1, K),
-                            ds=ds, mvc=mvc)
+    fwd_a, bwd_a = fwd_a.reshape(-1, K), bwd_a.reshape(-1, K)
+    return IntervalPolygons(fwd_a=fwd_a, fwd_b=fwd_b.reshape(-1, K), fwd_lo_a=fwd_a,
+                            fwd_lo_b=fwd_lo_b.reshape(-1, K), bwd_a=bwd_a,
+                            bwd_b=bwd_b.reshape(-1, K), bwd_lo_a=bwd_a,
+                            bwd_lo_b=bwd_lo_b.reshape(-1, K), ds=ds, mvc=mvc)
+
+
+def _backward_sweep_arrays(poly: IntervalPolygons):
+    """bwd_a, bwd_b reversed along the grid for the backward sweep, as contiguous copies.
+
+    Their rows are put in the order of the deceleration pairs (node k+1's row first), in
+    which the sweep has always met them: where two pairs bind equally it continues along
+    the first.
+    """
+    r = math.isqrt(len(poly.bwd_a))
+    K = len(poly.ds)
+    return tuple(np.ascontiguousarray(arr.reshape(r, r, K).transpose(1, 0, 2)[:, :, ::-1])
+                 .reshape(-1, K) for arr in (poly.bwd_a, poly.bwd_b))
 
 
 @functools.lru_cache(maxsize=16)
@@ -253,9 +267,10 @@ def _step(a, b, x):
     return (a * x + b).min(axis=0)
 
 
-def _step_lo(a, b, x):
-    """Evaluate max_h(a x + b) (the lower bounds)."""
-    return (a * x + b).max(axis=0)
+def _steps(a, b, b_lo, x):
+    """Evaluate a step and its lower bound (they share the slopes a): min and max over h."""
+    ax = a * x
+    return (ax + b).min(axis=0), (ax + b_lo).max(axis=0)
 
 
 def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:
@@ -266,11 +281,9 @@ def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:
     the interval before with the forward step.
     """
     top = np.minimum(mvc, _X_HUGE)
-    bwd = _step(poly.bwd_a, poly.bwd_b, top[1:])
-    bwd_lo = _step_lo(poly.bwd_lo_a, poly.bwd_lo_b, top[1:])
+    bwd, bwd_lo = _steps(poly.bwd_a, poly.bwd_b, poly.bwd_lo_b, top[1:])
     left = np.where(bwd_lo <= bwd, np.minimum(top[:-1], bwd), top[:-1])
-    fwd = _step(poly.fwd_a, poly.fwd_b, top[:-1])
-    fwd_lo = _step_lo(poly.fwd_lo_a, poly.fwd_lo_b, top[:-1])
+    fwd, fwd_lo = _steps(poly.fwd_a, poly.fwd_b, poly.fwd_lo_b, top[:-1])
     right = np.where(fwd_lo <= fwd, np.minimum(top[1:], fwd), top[1:])
     X = top.copy()
     X[:-1] = np.minimum(X[:-1], left)
@@ -313,8 +326,9 @@ def _sweep(a, b, cap, x0):
         W = min(K - k, _WINDOW)
         # A stretch ends before the first step that does not suit the cumulative product.
         fit = suited[h, k:k + W]
-        if not fit.all():
-            W = int(np.argmin(fit))
+        first_unfit = int(fit.argmin())
+        if not fit[first_unfit]:
+            W = first_unfit
         if W == 0:
             seq = vals[h:h + 1]
             W = 1
@@ -326,13 +340,14 @@ def _sweep(a, b, cap, x0):
             prev = np.concatenate(([x], seq[:-1]))
             true = (a[:, k:k + W] * prev + b[:, k:k + W]).min(axis=0)
             off = true < seq - _ON_CURVE_TOL * (np.abs(true) + 1.0)
-            if off.any():
-                i = int(np.argmax(off))
+            i = int(off.argmax())
+            if off[i]:
                 seq = np.concatenate((seq[:i], true[i:i + 1]))
                 W = i + 1
         above = seq > above_cap[k + 1:k + 1 + W]
-        if above.any():
-            W = int(np.argmax(above)) + 1
+        i = int(above.argmax())
+        if above[i]:
+            W = i + 1
             seq = np.minimum(seq[:W], cap[k + 1:k + 1 + W])
         out.append(seq)
         k += W
@@ -342,19 +357,20 @@ def _sweep(a, b, cap, x0):
 
 def interval_violation(poly: IntervalPolygons, x: np.ndarray) -> np.ndarray:
     """Largest excess of each interval's constraints at (x_k, x_k+1), relative to x."""
-    return _interval_violation(poly, x, _step(poly.fwd_a, poly.fwd_b, x[:-1]),
-                               _step(poly.bwd_a, poly.bwd_b, x[1:]))
+    return _interval_violation(poly, x, _steps(poly.fwd_a, poly.fwd_b, poly.fwd_lo_b, x[:-1]),
+                               _steps(poly.bwd_a, poly.bwd_b, poly.bwd_lo_b, x[1:]))
 
 
-def _interval_violation(poly, x, fwd, bwd):
-    """:func:`interval_violation` given the steps fwd (from x_k) and bwd (from x_k+1), (K,)."""
+def _interval_violation(poly, x, fwd_steps, bwd_steps):
+    """Return :func:`interval_violation` given the steps (see :func:`_steps`).
+
+    ``fwd_steps`` are the forward step and its lower bound from x_k, ``bwd_steps`` the
+    backward ones from x_k+1, (K,) each.
+    """
     x0, x1 = x[:-1], x[1:]
-    excess = np.maximum.reduce([
-        x1 - fwd,
-        _step_lo(poly.fwd_lo_a, poly.fwd_lo_b, x0) - x1,
-        x0 - bwd,
-        _step_lo(poly.bwd_lo_a, poly.bwd_lo_b, x1) - x0,
-        x0 - poly.mvc[:-1], x1 - poly.mvc[1:], -x0, -x1])
+    (fwd, fwd_lo), (bwd, bwd_lo) = fwd_steps, bwd_steps
+    excess = np.maximum.reduce([x1 - fwd, fwd_lo - x1, x0 - bwd, bwd_lo - x0,
+                                x0 - poly.mvc[:-1], x1 - poly.mvc[1:], -x0, -x1])
     return excess / (1.0 + np.maximum(x0, x1))
 
 
@@ -387,15 +403,15 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     # Backward integration with maximum deceleration from the end (on reversed arrays); where
     # it would cross the maximum-velocity curve it follows the curve and leaves it again at
     # the next switching point (tangent, discontinuity or zero-inertia point) it reaches.
-    controllable = _sweep(np.ascontiguousarray(poly.bwd_a[:, ::-1]),
-                          np.ascontiguousarray(poly.bwd_b[:, ::-1]), X[::-1], X[-1])[::-1]
+    controllable = _sweep(*_backward_sweep_arrays(poly), X[::-1], X[-1])[::-1]
     # Forward integration with maximum acceleration, never above that curve: where it meets
     # it, the profile switches from acceleration to deceleration.
     env = _sweep(poly.fwd_a, poly.fwd_b, controllable, X[0])
     # Largest x_k+1 that maximum acceleration reaches from x_k, and largest x_k from which
     # maximum deceleration reaches x_k+1: the accuracy check and the switching points use both.
-    fwd, bwd = _step(poly.fwd_a, poly.fwd_b, env[:-1]), _step(poly.bwd_a, poly.bwd_b, env[1:])
-    violation = _interval_violation(poly, env, fwd, bwd)
+    fwd_steps = _steps(poly.fwd_a, poly.fwd_b, poly.fwd_lo_b, env[:-1])
+    bwd_steps = _steps(poly.bwd_a, poly.bwd_b, poly.bwd_lo_b, env[1:])
+    violation = _interval_violation(poly, env, fwd_steps, bwd_steps)
     if violation.max() > _VIOLATION_TOL:
         bad = np.flatnonzero(violation > _VIOLATION_TOL)
         raise NoProfileOnGrid('no admissible velocity profile found (the limits are too '
@@ -412,7 +428,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                               intervals=bad, excess=np.ones(len(bad)))
     u_left, u_right = end_accelerations(rows, env, halfplanes)
     law = TimeLaw.from_profile(s, env, u_left, u_right)
-    points = _classify(rows, env, X, fwd, bwd, poly.ds, corner_nodes, junction_nodes)
+    points = _classify(rows, env, X, fwd_steps[0], bwd_steps[0], poly.ds, corner_nodes,
+                       junction_nodes)
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
                              controllable=controllable, switching_points=points)
 
