@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from tpp_ros.planning.constraints import ConstraintRows
-from tpp_ros.planning.phase_plane import PhasePlaneProfile
+from tpp_ros.planning.phase_plane import CHUNK, PhasePlaneProfile
 
 
 def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -34,20 +34,38 @@ def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def interval_error(rows: ConstraintRows, profile: PhasePlaneProfile) -> np.ndarray:
     """Estimated largest deviation of any row between the nodes of each interval, (K,)."""
-    s = rows.s
+    K = len(rows.s) - 1
+    out = np.empty(K)
+    for start in range(0, K, CHUNK):
+        part = slice(start, min(start + CHUNK, K))
+        out[part] = _interval_error(rows, profile, part)
+    return out
+
+
+def _interval_error(rows: ConstraintRows, profile: PhasePlaneProfile, part: slice):
+    """:func:`interval_error` of the intervals ``part`` (a slice, step 1)."""
+    # Their nodes, and one more on either side for the second differences (f'' at the
+    # block's own ends is 0, as at the ends of the path).
+    first, last = max(part.start - 1, 0), min(part.stop + 2, len(rows.s))
+    nodes = slice(first, last)
+    inner = slice(part.start - first, part.stop - first + 1)    # part's nodes in the block
+    s = rows.s[part.start:part.stop + 1]
     h = s[1:] - s[:-1]
     law = profile.time_law
-    x = profile.x
-    u_abs = np.maximum(np.abs(law.u_left), np.abs(law.u_right))[:, None]
+    x = profile.x[part.start:part.stop + 1]
+    u_left, u_right = law.u_left[part], law.u_right[part]
+    u_abs = np.maximum(np.abs(u_left), np.abs(u_right))[:, None]
     x_max = np.maximum(x[:-1], x[1:])[:, None]
-    # max |f''| over each interval's two nodes, for c, b and g at once (K, 3R).
-    f2 = _second_derivative(np.concatenate((rows.c, rows.b, rows.g), axis=1), s)
+    # max |f''| over each interval's two nodes, for c, b and g at once (n, 3R).
+    block = np.concatenate((rows.c[nodes], rows.b[nodes], rows.g[nodes]), axis=1)
+    f2 = _second_derivative(block, rows.s[nodes])[inner]
     curvature = np.maximum(f2[:-1], f2[1:])
     R = rows.c.shape[1]
     c2, b2, g2 = curvature[:, :R], curvature[:, R:2 * R], curvature[:, 2 * R:]
     interp = (c2 * u_abs + b2 * x_max + g2) * (h * h / 8.0)[:, None]
-    bulge = (np.abs(law.u_right - law.u_left) * h / 4.0)[:, None] \
-        * np.maximum(np.abs(rows.b[:-1]), np.abs(rows.b[1:]))
+    b = rows.b[part.start:part.stop + 1]
+    bulge = (np.abs(u_right - u_left) * h / 4.0)[:, None] \
+        * np.maximum(np.abs(b[:-1]), np.abs(b[1:]))
     # An interval whose quadratic x(s) touches zero inside takes an infinite time: the grid
     # is too coarse there.
-    return np.where(np.isfinite(law.dt), (interp + bulge).max(axis=1), np.inf)
+    return np.where(np.isfinite(law.dt[part]), (interp + bulge).max(axis=1), np.inf)

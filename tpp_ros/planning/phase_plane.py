@@ -66,6 +66,10 @@ _REL_TOL = 1e-9      # relative slack when comparing x against the curves
 _VIOLATION_TOL = 1e-9   # m^2/s^2: largest accepted excess of a half-plane
 _RIDE_FRACTION = 5e-3  # a stretch on the curve longer than this share of the path is an arc
 _X_HUGE = 1e9        # stands for "no bound" on x = s_dot^2 (m^2/s^2)
+#: Grid positions per pass of the vectorised (r^2, K) computations: over a whole long grid
+#: their temporaries leave the CPU cache (at 100000 nodes a pass then costs some 3 times
+#: as much per node).
+CHUNK = 4096
 #: Slack (relative, and absolute in m^2/s^2) within which x counts as on a curve: a few
 #: thousand roundings of the sweeps' affine steps.
 _ON_CURVE_TOL = 1e-12
@@ -186,28 +190,44 @@ def _interval_polygons(halfplanes, ds, mvc) -> IntervalPolygons:
     the bounded value is not positive (below _DIVISION_TINY) the pair bounds nothing.
     """
     (A, B, C_up), (_, _, C_low) = halfplanes
+    R, K = len(A), len(ds)
+    bounds = [np.empty((R, R, K)) for _ in range(6)]
+    for part in _chunks(K):
+        nodes = slice(part.start, part.stop + 1)
+        _pair_bounds(A[:, nodes], B[:, nodes], C_up[:, nodes], C_low[:, nodes], ds[part],
+                     [arr[:, :, part] for arr in bounds])
+    fwd_a, fwd_b, fwd_lo_b, bwd_a, bwd_b, bwd_lo_b = (arr.reshape(-1, K) for arr in bounds)
+    return IntervalPolygons(fwd_a=fwd_a, fwd_b=fwd_b, fwd_lo_a=fwd_a, fwd_lo_b=fwd_lo_b,
+                            bwd_a=bwd_a, bwd_b=bwd_b, bwd_lo_a=bwd_a, bwd_lo_b=bwd_lo_b,
+                            ds=ds, mvc=mvc)
+
+
+def _pair_bounds(A, B, C_up, C_low, ds, out):
+    """Fill the bounds of n intervals from their n + 1 nodes (see :func:`_interval_polygons`).
+
+    ``out`` is (fwd_a, fwd_b, fwd_lo_b, bwd_a, bwd_b, bwd_lo_b), (R, R, n) each.
+    """
     A0, A1 = A[:, :-1], A[:, 1:]                         # |c| at node k and at node k+1
     dB0, dB1 = ds * B[:, :-1], ds * B[:, 1:]
-    minus_P = A1[None, :, :] * (A0 - dB0)[:, None, :]    # (R, R, K): pair (i at k, j at k+1)
+    minus_P = A1[None, :, :] * (A0 - dB0)[:, None, :]    # (R, R, n): pair (i at k, j at k+1)
     Q = A0[:, None, :] * (A1 + dB1)[None, :, :]
     R_up = ds * (A1[None, :, :] * C_up[:, None, :-1] + A0[:, None, :] * C_up[None, :, 1:])
     R_low = ds * (A1[None, :, :] * C_low[:, None, :-1] + A0[:, None, :] * C_low[None, :, 1:])
+    fwd_a, fwd_b, fwd_lo_b, bwd_a, bwd_b, bwd_lo_b = out
     # Divide everywhere (one call per array is far cheaper than a masked division) and
     # overwrite the few pairs that bound nothing.
     with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-        fwd_a, fwd_b, fwd_lo_b = minus_P / Q, R_up / Q, -(R_low / Q)
-        bwd_a, bwd_b, bwd_lo_b = Q / minus_P, R_low / minus_P, -(R_up / minus_P)
+        for num, den, quotient in ((minus_P, Q, fwd_a), (R_up, Q, fwd_b), (R_low, Q, fwd_lo_b),
+                                   (Q, minus_P, bwd_a), (R_low, minus_P, bwd_b),
+                                   (R_up, minus_P, bwd_lo_b)):
+            np.divide(num, den, out=quotient)
+    np.negative(fwd_lo_b, out=fwd_lo_b)
+    np.negative(bwd_lo_b, out=bwd_lo_b)
     for den, arrays in ((Q, (fwd_a, fwd_b, fwd_lo_b)), (minus_P, (bwd_a, bwd_b, bwd_lo_b))):
         void = ~(den > _DIVISION_TINY)
         if void.any():
             for arr, nothing in zip(arrays, (0.0, np.inf, -np.inf)):
                 arr[void] = nothing
-    K = len(ds)
-    fwd_a, bwd_a = fwd_a.reshape(-1, K), bwd_a.reshape(-1, K)
-    return IntervalPolygons(fwd_a=fwd_a, fwd_b=fwd_b.reshape(-1, K), fwd_lo_a=fwd_a,
-                            fwd_lo_b=fwd_lo_b.reshape(-1, K), bwd_a=bwd_a,
-                            bwd_b=bwd_b.reshape(-1, K), bwd_lo_a=bwd_a,
-                            bwd_lo_b=bwd_lo_b.reshape(-1, K), ds=ds, mvc=mvc)
 
 
 def _backward_sweep_arrays(poly: IntervalPolygons):
@@ -249,28 +269,46 @@ def _max_velocity_curve(halfplanes, x_cap) -> np.ndarray:
     most once: by the ordered pair whose coefficient is positive.
     """
     (A, B, C_up), (_, _, C_low) = halfplanes
-    R = len(A)
+    R, n = A.shape
+    upper = np.full(n, np.inf)
+    if R < 2:
+        return np.minimum(upper, x_cap)
     i, j = _row_pairs(R)
-    BiAj, BjAi = B[i] * A[j], B[j] * A[i]
-    coef = BiAj - BjAi                           # pair (i, j); pair (j, i) has -coef
-    size = np.abs(BiAj) + np.abs(BjAi)
-    rhs = np.where(coef > 0.0, C_up[i] * A[j] + C_low[j] * A[i], C_up[j] * A[i] + C_low[i] * A[j])
-    bounded = np.abs(coef) > _PARALLEL_TOL * size
-    with np.errstate(divide='ignore', invalid='ignore'):
-        bound = np.where(bounded, rhs / np.abs(coef), np.inf)
-    upper = bound.min(axis=0) if R > 1 else np.full(A.shape[1], np.inf)
+    for part in _chunks(n):
+        Ai, Aj, Bi, Bj = A[i, part], A[j, part], B[i, part], B[j, part]
+        BiAj, BjAi = Bi * Aj, Bj * Ai
+        coef = BiAj - BjAi                           # pair (i, j); pair (j, i) has -coef
+        size = np.abs(BiAj) + np.abs(BjAi)
+        rhs = np.where(coef > 0.0, C_up[i, part] * Aj + C_low[j, part] * Ai,
+                       C_up[j, part] * Ai + C_low[i, part] * Aj)
+        bounded = np.abs(coef) > _PARALLEL_TOL * size
+        with np.errstate(divide='ignore', invalid='ignore'):
+            bound = np.where(bounded, rhs / np.abs(coef), np.inf)
+        bound.min(axis=0, out=upper[part])
     return np.minimum(upper, x_cap)
+
+
+def _chunks(count: int):
+    """Slices of at most CHUNK consecutive grid positions covering ``count`` of them."""
+    return [slice(start, start + CHUNK) for start in range(0, count, CHUNK)]
 
 
 def _step(a, b, x):
     """Evaluate min_h(a x + b) for finite node values x (K,); a, b are (H, K)."""
-    return (a * x + b).min(axis=0)
+    out = np.empty(len(x))
+    for part in _chunks(len(x)):
+        (a[:, part] * x[part] + b[:, part]).min(axis=0, out=out[part])
+    return out
 
 
 def _steps(a, b, b_lo, x):
     """Evaluate a step and its lower bound (they share the slopes a): min and max over h."""
-    ax = a * x
-    return (ax + b).min(axis=0), (ax + b_lo).max(axis=0)
+    upper, lower = np.empty(len(x)), np.empty(len(x))
+    for part in _chunks(len(x)):
+        ax = a[:, part] * x[part]
+        (ax + b[:, part]).min(axis=0, out=upper[part])
+        (ax + b_lo[:, part]).max(axis=0, out=lower[part])
+    return upper, lower
 
 
 def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:

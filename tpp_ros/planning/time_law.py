@@ -25,6 +25,8 @@ ZERO_COEFFICIENT = 1e-12
 #: the interval's total would take x ~ (s - s_k)^2, an infinite time: constant acceleration
 #: is used there instead.
 WEAK_START_SHARE = 0.01
+#: Intervals per pass of the quadrature (its temporaries are 8 times as many).
+TIME_CHUNK = 4096
 #: Newton-bisection steps for s(t) inside one interval: bisection alone halves the bracket
 #: each step, so this many always reach rounding; Newton ends it after a few.
 TIME_SOLVE_STEPS = 100
@@ -129,7 +131,10 @@ class TimeLaw:
         """Integrate the interval times of the profile (Eq. 26)."""
         ds = s[1:] - s[:-1]
         gamma = _per_length(u_right - u_left, ds, ds > 0.0)
-        dt = _time_to(x[:-1], u_left, gamma, ds)
+        dt = np.empty(len(ds))
+        for start in range(0, len(ds), TIME_CHUNK):    # (n, 8) temporaries stay in the cache
+            part = slice(start, start + TIME_CHUNK)
+            dt[part] = _time_to(x[:-1][part], u_left[part], gamma[part], ds[part])
         return cls(s=s, x=x, u_left=u_left, u_right=u_right, dt=dt,
                    t=np.concatenate(([0.0], np.cumsum(dt))))
 
