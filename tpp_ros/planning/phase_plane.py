@@ -360,7 +360,7 @@ def _sweep(a, b, cap, x0):
             k, x = j, float(cap[j])
             continue
         vals = a[:, k] * x + b[:, k]
-        h = int(np.argmin(vals))
+        h = int(vals.argmin())
         W = min(K - k, _WINDOW)
         # A stretch ends before the first step that does not suit the cumulative product.
         fit = suited[h, k:k + W]
@@ -372,11 +372,11 @@ def _sweep(a, b, cap, x0):
             W = 1
         else:
             ah, bh = a[h, k:k + W], b[h, k:k + W]
-            Pc = np.cumprod(ah)
-            seq = Pc * (x + np.cumsum(bh / Pc))
+            Pc = ah.cumprod()
+            seq = Pc * (x + (bh / Pc).cumsum())
             # Keep the stretch while the same half-plane stays the binding one.
             prev = np.concatenate(([x], seq[:-1]))
-            true = (a[:, k:k + W] * prev + b[:, k:k + W]).min(axis=0)
+            true = np.minimum.reduce(a[:, k:k + W] * prev + b[:, k:k + W])
             off = true < seq - _ON_CURVE_TOL * (np.abs(true) + 1.0)
             i = int(off.argmax())
             if off[i]:
