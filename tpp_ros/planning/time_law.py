@@ -145,22 +145,26 @@ class TimeLaw:
 
     def evaluate(self, t):
         """Return s, s_dot, s_ddot at times t (clipped to [0, duration])."""
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        k = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, len(self.dt) - 1)
-        tau = t - self.t[k]
-        ds = self.s[k + 1] - self.s[k]
-        gamma = np.divide(self.u_right[k] - self.u_left[k], ds, out=np.zeros_like(ds),
-                          where=ds > 0.0)
+        t = np.minimum(np.maximum(np.atleast_1d(np.asarray(t, dtype=float)), 0.0),
+                       self.duration)
+        k = np.minimum(np.maximum(np.searchsorted(self.t, t, side='right') - 1, 0),
+                       len(self.dt) - 1)
+        k1 = k + 1
+        t_left, t_right, s_left = self.t[k], self.t[k1], self.s[k]
+        u_left, u_right = self.u_left[k], self.u_right[k]
+        tau = t - t_left
+        ds = self.s[k1] - s_left
+        gamma = _per_length(u_right - u_left, ds, ds > 0.0)
         # Solve from the nearer end of the interval (in time), so that a start or a stop
         # (x = 0 at that end, where dt/ds is infinite) is always the well-conditioned side.
         from_right = tau > 0.5 * self.dt[k]
-        x0 = np.where(from_right, self.x[k + 1], self.x[k])
-        u0 = np.where(from_right, -self.u_right[k], self.u_left[k])
-        elapsed = np.where(from_right, self.t[k + 1] - t, tau)
+        x0 = np.where(from_right, self.x[k1], self.x[k])
+        u0 = np.where(from_right, -u_right, u_left)
+        elapsed = np.where(from_right, t_right - t, tau)
         r_end = _distance_after(x0, u0, gamma, elapsed, ds)
         x = _quadratic_x(x0, u0, gamma, r_end)
         r = np.where(from_right, ds - r_end, r_end)
-        return self.s[k] + r, np.sqrt(x), self.u_left[k] + gamma * r
+        return s_left + r, np.sqrt(x), u_left + gamma * r
 
 
 def _distance_after(x0, u0, gamma, elapsed, ds):
@@ -170,16 +174,18 @@ def _distance_after(x0, u0, gamma, elapsed, ds):
     where x nearly vanishes inside the interval (a slow start or stop) a plain Newton step
     can jump to the far end, where the speed is zero and Newton cannot come back.
     """
-    lo, hi = np.zeros_like(ds), np.asarray(ds, dtype=float).copy()
-    r = np.clip(np.sqrt(x0) * elapsed + 0.5 * u0 * elapsed ** 2, 0.0, ds)
+    lo, hi = np.zeros_like(ds), np.array(ds, dtype=float)
+    r = np.minimum(np.maximum(np.sqrt(x0) * elapsed + 0.5 * u0 * elapsed ** 2, 0.0), ds)
+    bracket_tol = TIME_SOLVE_TOL * ds
+    two_u0 = 2.0 * u0
     for _ in range(TIME_SOLVE_STEPS):
         err = _time_to(x0, u0, gamma, r) - elapsed
-        done = (np.abs(err) < TIME_SOLVE_TOL) | (hi - lo <= TIME_SOLVE_TOL * ds)
+        done = (np.abs(err) < TIME_SOLVE_TOL) | (hi - lo <= bracket_tol)
         if done.all():
             break
         lo = np.where(err < 0.0, r, lo)
         hi = np.where(err > 0.0, r, hi)
-        speed = np.sqrt(_quadratic_x(x0, u0, gamma, r))
+        speed = np.sqrt(np.maximum(x0 + two_u0 * r + gamma * r * r, 0.0))   # _quadratic_x
         newton = r - err * speed
         inside = (newton > lo) & (newton < hi)
         r = np.where(done, r, np.where(inside, newton, 0.5 * (lo + hi)))
