@@ -143,8 +143,37 @@ class _Trapezoids:
         return max(min(float(self.d_sorted[start + i]), float(cap[i]), s1_max), 0.0)
 
     def s1(self, a: np.ndarray) -> np.ndarray:
-        """Largest admissible s1 for each acceleration in ``a`` (0 where none)."""
-        return np.array([self.s1_scalar(float(ak)) for ak in np.atleast_1d(a)])
+        """Largest admissible s1 for each acceleration in ``a`` (0 where none).
+
+        :meth:`s1_scalar` for many a at once, to the bit: the same searches (array ones)
+        and the same first-candidate scan, over the HEAD segments as one (a x HEAD) table;
+        an acceleration without a candidate there is scanned on by :meth:`s1_scalar`.
+        """
+        a = np.atleast_1d(np.asarray(a, dtype=float))
+        L, n, r = self.L, self.n, self.r
+        first_bad = np.searchsorted(-self.acc_prefix, -a, side='right')
+        acc_limit = np.where(first_bad == 0, 0.0,
+                             np.where(first_bad >= n, L, r[np.clip(first_bad - 1, 0, n - 1)]))
+        n_bad = np.searchsorted(self.dec_suffix, a, side='left')     # nodes 0..n_bad-1 fail
+        dec_limit = np.where(n_bad >= n, 0.0,
+                             np.where(n_bad == 0, L, L - r[np.clip(n_bad, 0, n - 1)]))
+        s1_max = np.minimum(np.minimum(acc_limit, dec_limit), 0.5 * L)
+        # Segments before i0 have d_i+1 > s1_max: not candidates.
+        i0 = np.searchsorted(-self.seg_lo, -s1_max, side='left')
+        head = np.arange(self._head)
+        cap = self.phi[:self._head] / (2.0 * a)[:, None]                  # (a, HEAD)
+        candidate = (cap >= self.seg_lo[:self._head]) & (head >= i0[:, None])
+        first = candidate.argmax(axis=1)
+        found = candidate[np.arange(len(a)), first]
+        rows = np.arange(len(a))
+        out = np.maximum(np.minimum(np.minimum(self.d_sorted[first], cap[rows, first]), s1_max),
+                         0.0)
+        out = np.where(found, out, 0.0)
+        positive = s1_max > 0.0
+        out[~positive] = 0.0
+        for i in np.flatnonzero(positive & ~found):
+            out[i] = self.s1_scalar(float(a[i]))
+        return out
 
     def time_scalar(self, a: float) -> float:
         """Return the cycle time (L + 2 s1) / v at the acceleration a > 0 (inf if none)."""
