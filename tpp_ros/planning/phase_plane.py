@@ -422,14 +422,15 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     """
     s = rows.s
     K = len(s) - 1
-    if K < 1 or (np.diff(s) < 0.0).any() or s[-1] <= s[0]:
+    ds = s[1:] - s[:-1]
+    if K < 1 or (ds < 0.0).any() or s[-1] <= s[0]:
         raise TppError(ErrorKind.INVALID_INPUT, 'the grid needs at least 2 nodes, in '
                        'increasing order')
     if check_holding:
         _check_holding(rows)
     halfplanes = node_halfplanes(rows)
     mvc = _max_velocity_curve(halfplanes, rows.x_cap)
-    poly = _interval_polygons(halfplanes, s[1:] - s[:-1], mvc)
+    poly = _interval_polygons(halfplanes, ds, mvc)
     X = grid_velocity_curve(poly, mvc)
     for value, k, name in ((x_start, 0, 'start'), (x_end, K, 'end')):
         if value > X[k] * (1.0 + _REL_TOL) + _ON_CURVE_TOL:

@@ -75,7 +75,7 @@ def end_accelerations(rows: ConstraintRows, x: np.ndarray, halfplanes=None):
     lo = np.maximum(D[:-1], total - A[1:])
     hi = np.minimum(A[:-1], total - D[1:])
     mid = np.where(lo <= hi, 0.5 * total, 0.5 * (lo + hi))
-    u_left = np.clip(mid, np.minimum(lo, hi), np.maximum(lo, hi))
+    u_left = np.minimum(np.maximum(mid, np.minimum(lo, hi)), np.maximum(lo, hi))   # clip
     # Leaving (or reaching) rest with next to no acceleration at the resting node would take
     # x ~ (s - s_k)^2 and an infinite time; there the curve pins x near zero anyway (the
     # limits leave almost no acceleration), and constant acceleration is used instead.
