@@ -188,7 +188,16 @@ class DriveConstraints:
                                  e=fv[j] * dq[:, j], lo=-table[1][0], hi=table[1][0],
                                  joint=j, side=side, name=f'torque-speed table {name} '
                                  f'{joint_names[j]}', kind='table'))
-        self._rows = rows
+        # The rows side by side, (K+1, R_d) and (R_d,): at() maps them all at once.
+        self._c, self._b, self._g, self._e = (np.column_stack([r[key] for r in rows])
+                                              for key in ('c', 'b', 'g', 'e'))
+        self._lo = np.array([float(r['lo']) for r in rows])
+        self._hi = np.array([float(r['hi']) for r in rows])
+        self._row_joint = np.array([r['joint'] for r in rows], dtype=int)
+        self._tables = [(q, r['joint'], r['side']) for q, r in enumerate(rows)
+                        if r['kind'] == 'table']
+        self._names = tuple(r['name'] for r in rows)
+        self._mapped_rows = {}             # rest -> the mapped rows (see _mapped)
         acc = ~self.rigid.is_torque
         self._acc = (self.rigid.c[:, acc], self.rigid.b[:, acc], self.rigid.g[:, acc],
                      self.rigid.lo[acc], self.rigid.hi[acc], self.rigid.scale[acc],
@@ -209,64 +218,69 @@ class DriveConstraints:
         ybar = np.sqrt(xbar)
         moving = ybar > 0.0
         inv = np.divide(0.5, ybar, out=np.zeros_like(ybar), where=moving)
-        cs, bs, gs, los, his, names, torque, joints = [], [], [], [], [], [], [], []
-        fc = self.drives.coulomb
-        for r in self._rows:
-            j = r['joint']
-            c, b, g, e = r['c'], r['b'], r['g'], r['e']
-            lo_k = np.full(len(self.s), float(r['lo']))
-            hi_k = np.full(len(self.s), float(r['hi']))
-            if r['kind'] == 'table':
-                speeds, torques = self.drives.tables[j]
-                v = np.abs(self.dq[:, j]) * ybar
-                T0, k = self.drives.segment_line(j, v)
-                T0 = np.maximum(T0, _TINY_CAPACITY * torques[0])
-                e = e + r['side'] * k * np.abs(self.dq[:, j])
-                lo_k, hi_k = -T0, T0
-            widen = np.where(self.still[:, j] | rest, fc[j], 0.0)
-            if rest:
-                g = g - fc[j] * np.where(self.still[:, j], 0.0, np.sign(self.dq[:, j]))
-            lo_k, hi_k = lo_k - widen, hi_k + widen
-            lo, hi = float(r['lo']), float(r['hi'])
-            # Map [lo_k, hi_k] onto [lo, hi] (affine in the row's value).
-            if np.isfinite(lo) and np.isfinite(hi):
-                alpha = (hi - lo) / (hi_k - lo_k)
-                mid_k, mid = 0.5 * (hi_k + lo_k), 0.5 * (hi + lo)
-                c, b, e = alpha * c, alpha * b, alpha * e
-                g = alpha * (g - mid_k) + mid
-            elif np.isfinite(hi):
-                g = g - (hi_k - hi)
-            elif np.isfinite(lo):
-                g = g - (lo_k - lo)
-            # Linearise e y at ybar.
-            b_lin = b + e * inv
-            g_lin = g + 0.5 * e * ybar
-            cs.append(c)
-            bs.append(b_lin)
-            gs.append(g_lin)
-            los.append(lo)
-            his.append(hi)
-            names.append(r['name'])
-            torque.append(True)
-            joints.append(j)
-        c = np.column_stack(cs)
-        bb = np.column_stack(bs)
-        gg = np.column_stack(gs)
-        lo = np.array(los)
-        hi = np.array(his)
+        c, b, g, e = self._mapped(ybar, rest)
+        # Linearise e y at ybar.
+        b_lin = b + e * inv[:, None]
+        g_lin = g + 0.5 * e * ybar[:, None]
+        lo, hi = self._lo, self._hi
         span = hi - lo
         scale = np.where(np.isfinite(span), 0.5 * span, 1.0)   # as in build_constraints
         ac, ab, ag, alo, ahi, ascale, anames, ajoint = self._acc
         return ConstraintRows(
             s=self.s, c=np.concatenate([c / scale, ac], axis=1),
-            b=np.concatenate([bb / scale, ab], axis=1),
-            g=np.concatenate([gg / scale, ag], axis=1),
+            b=np.concatenate([b_lin / scale, ab], axis=1),
+            g=np.concatenate([g_lin / scale, ag], axis=1),
             lo=np.concatenate([lo / scale, alo]), hi=np.concatenate([hi / scale, ahi]),
-            x_cap=self.x_cap, names=tuple(names) + tuple(anames),
+            x_cap=self.x_cap, names=self._names + tuple(anames),
             scale=np.concatenate([scale, ascale]),
-            is_torque=np.concatenate([np.ones(len(los), bool), np.zeros(len(anames), bool)]),
-            joint=np.concatenate([np.array(joints, int), ajoint.astype(int)]),
+            is_torque=np.concatenate([np.ones(len(lo), bool), np.zeros(len(anames), bool)]),
+            joint=np.concatenate([self._row_joint, ajoint.astype(int)]),
             joint_names=self.joint_names)
+
+    def _mapped(self, ybar, rest):
+        """Return c, b, g, e (K+1, R_d) of the rows with their node limits mapped onto [lo, hi].
+
+        Without a table the node limits do not depend on the speed: the result is computed
+        once per ``rest`` and kept.
+        """
+        if not self._tables and rest in self._mapped_rows:
+            return self._mapped_rows[rest]
+        j = self._row_joint
+        fc = self.drives.coulomb[j]
+        c, b, g, e = self._c, self._b, self._g, self._e
+        lo, hi = self._lo, self._hi
+        lo_k = np.broadcast_to(lo, c.shape)
+        hi_k = np.broadcast_to(hi, c.shape)
+        if self._tables:
+            # A table's line at the current speed: its intercept T0 is the row's node limit.
+            e, lo_k, hi_k = e.copy(), lo_k.copy(), hi_k.copy()
+            for q, joint, side in self._tables:
+                torques = self.drives.tables[joint][1]
+                v = np.abs(self.dq[:, joint]) * ybar
+                T0, k = self.drives.segment_line(joint, v)
+                T0 = np.maximum(T0, _TINY_CAPACITY * torques[0])
+                e[:, q] = e[:, q] + side * k * np.abs(self.dq[:, joint])
+                lo_k[:, q], hi_k[:, q] = -T0, T0
+        still = self.still[:, j]
+        widen = np.where(still | rest, fc, 0.0)
+        if rest:
+            g = g - fc * np.where(still, 0.0, np.sign(self.dq[:, j]))
+        lo_k, hi_k = lo_k - widen, hi_k + widen
+        # Map [lo_k, hi_k] onto [lo, hi] (affine in the row's value), row by row as its
+        # limits are finite on both sides, on one or on none.
+        both = np.isfinite(lo) & np.isfinite(hi)
+        hi_only = ~np.isfinite(lo) & np.isfinite(hi)
+        lo_only = np.isfinite(lo) & ~np.isfinite(hi)
+        with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+            alpha = (hi - lo) / (hi_k - lo_k)
+            mid_k, mid = 0.5 * (hi_k + lo_k), 0.5 * (hi + lo)
+            mapped_g = alpha * (g - mid_k) + mid
+        c, b, e = (np.where(both, alpha * f, f) for f in (c, b, e))
+        g = np.where(both, mapped_g, np.where(hi_only, g - (hi_k - hi),
+                                              np.where(lo_only, g - (lo_k - lo), g)))
+        if not self._tables:
+            self._mapped_rows[rest] = (c, b, g, e)
+        return c, b, g, e
 
     def admissible(self, x) -> np.ndarray:
         """Whether some s_ddot meets every row (exactly, with sqrt(x)) at each node, (K+1,)."""
