@@ -7,12 +7,14 @@
 (g) given end speeds; (h) the conventional trapezoid is admissible, slower and the fastest of
     its kind; (i) joint velocity and acceleration limits; (j) corners; (k) optimality: the
     optimum dominates every admissible profile tried and cannot be raised anywhere; (l) a
-    refusal does not depend on the grid the user chose.
+    refusal does not depend on the grid the user chose; (m) the drive rows' successive
+    linearisation reaches the same profile from a warm start.
 """
 
 from __future__ import annotations
 
 
+import dataclasses
 from dataclasses import replace
 
 import numpy as np
@@ -25,8 +27,11 @@ from tpp_ros.errors import TppError
 from tpp_ros.path import path_from_points
 from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, plan_path, PlanOptions, \
     ROW_ERROR_TOL
+from tpp_ros.planning.constraints import DriveConstraints
+from tpp_ros.planning.phase_plane import drive_optimal_profile
 from tpp_ros.reference import lagrange_euler
 from tpp_ros.reference.lp_solver import reference_cycle_time, richardson
+from tpp_ros.robot.drives import Drives
 from tpp_ros.robot.kinematics import forward_kinematics
 from tpp_ros.sampling import evaluate_trajectory, sample_times
 
@@ -664,3 +669,35 @@ def test_a_dip_on_every_piece_is_refined_before_a_refusal():
     expected = 3 * (plan_path(ROBOT, DIP_STROKE, fine).cycle_time
                     + plan_path(ROBOT, DIP_STROKE[::-1], fine).cycle_time)
     assert plan.cycle_time == pytest.approx(expected, rel=GRID_AGREEMENT)
+
+
+# ---------------------------------------------------------------------------------------------
+# (m) the drive rows from a warm start
+
+
+def test_drive_profile_from_a_warm_start_is_the_cold_one():
+    """A coarser grid's profile as the first linearisation gives the same fixed point.
+
+    So do a guess far above the curve (clipped to it) and one halfway below the result.
+    """
+    friction = np.array([2.0, 6.0, 1.5])
+    robot = dataclasses.replace(ROBOT, drives=dataclasses.replace(
+        Drives.none(3), viscous=friction, coulomb=friction))
+    options = PlanOptions(grid_points=300, conventional=False, branch='right_up')
+    coarse = plan_path(robot, paper.CONTROL_POINTS, options)
+    fine = plan_path(robot, paper.CONTROL_POINTS, replace(options, grid_points=600))
+    grid, nodes = fine.grid, fine.nodes
+    drive_rows = DriveConstraints(nodes.s, fine.m, fine.b, fine.g, robot.torque_min,
+                                  robot.torque_max, robot.joint_names, grid.dq, robot.drives,
+                                  ddq=grid.ddq, velocity_max=robot.velocity_max,
+                                  acceleration_max=robot.acceleration_max,
+                                  stop_nodes=nodes.stop_nodes)
+    _, cold = drive_optimal_profile(drive_rows, corner_nodes=nodes.stop_nodes,
+                                    junction_nodes=nodes.junction_nodes)
+    guesses = (np.interp(nodes.s, coarse.nodes.s, coarse.profile.x),
+               np.full(len(nodes.s), 1e6), 0.5 * cold.x)
+    for guess in guesses:
+        _, warm = drive_optimal_profile(drive_rows, corner_nodes=nodes.stop_nodes,
+                                        junction_nodes=nodes.junction_nodes, x_guess=guess)
+        assert warm.cycle_time == pytest.approx(cold.cycle_time, rel=1e-12)
+        np.testing.assert_allclose(warm.x, cold.x, rtol=1e-9, atol=1e-12)

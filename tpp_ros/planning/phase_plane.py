@@ -574,7 +574,7 @@ DRIVE_BACKTRACKS = 6
 
 
 def drive_optimal_profile(drive_rows, x_start: float = 0.0, x_end: float = 0.0,
-                          corner_nodes=(), junction_nodes=()):
+                          corner_nodes=(), junction_nodes=(), x_guess=None):
     """Time-optimal profile with velocity-dependent bounds (friction, torque-speed limits).
 
     With y = s_dot = sqrt(x) the rows read ``lo <= c u + b x + e y + g <= hi``
@@ -587,13 +587,18 @@ def drive_optimal_profile(drive_rows, x_start: float = 0.0, x_end: float = 0.0,
     At the fixed point every node's rows are the exact ones at its own x: each forward step is
     the implicit trapezoidal step with the bounds evaluated at the current x, and where the
     profile rides the curve it is on the exact (velocity-dependent) curve. The first round
-    takes xbar = 0 (the y-terms left out). Returns ``(rows, profile)``: the rows linearised
+    takes xbar = 0 (the y-terms left out), or ``x_guess`` (K+1,) if given: a warm start, such
+    as the profile of the grid before a refinement interpolated onto this one (on the
+    paper's path with friction it saves two of five rounds); where the rounds from it admit
+    no profile, they start again from rest. Returns ``(rows, profile)``: the rows linearised
     at the result, and the profile whose ``mvc`` is the exact curve
     (:meth:`DriveConstraints.max_velocity_curve`, bisection on x vectorised over the nodes).
     """
     _check_holding(drive_rows.rest_rows())
     mvc = drive_rows.max_velocity_curve()
-    xbar = np.zeros(len(drive_rows.s))
+    rest = np.zeros(len(drive_rows.s))
+    warm = x_guess is not None
+    xbar = np.minimum(np.maximum(np.asarray(x_guess, dtype=float), 0.0), mvc) if warm else rest
     step = np.inf
     failures = 0
     for _ in range(DRIVE_MAX_ROUNDS):
@@ -603,6 +608,9 @@ def drive_optimal_profile(drive_rows, x_start: float = 0.0, x_end: float = 0.0,
                                            check_holding=False)
             failures = 0
         except NoProfileOnGrid as exc:
+            if warm:                    # the guess misled the tangents: start from rest
+                warm, xbar = False, rest
+                continue
             failures += 1
             if not xbar.any() or failures > DRIVE_BACKTRACKS:
                 raise NoProfileOnGrid(f'{exc.reason} with the velocity-dependent limits '
