@@ -36,8 +36,7 @@ from tpp_ros.joint_path import _UNBATCHED, JointPath, JointSamples, task_dim, ta
 from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
 from tpp_ros.planning.grid import Grid
-from tpp_ros.planning.phase_plane import _check_holding as check_holding
-from tpp_ros.planning.phase_plane import time_optimal_profile
+from tpp_ros.planning.phase_plane import require_holding, time_optimal_profile
 from tpp_ros.robot.robot_kinematics import require_task
 
 
@@ -171,8 +170,8 @@ def rank_stacked(robot, grid: Grid, samples: dict) -> StackedRanking:
     for k in np.flatnonzero(~held):
         nodes = slice(k * per_node, (k + 1) * per_node)
         try:
-            check_holding(replace(rows, s=grid.s, c=rows.c[nodes], b=rows.b[nodes],
-                                  g=rows.g[nodes], x_cap=rows.x_cap[nodes]))
+            require_holding(replace(rows, s=grid.s, c=rows.c[nodes], b=rows.b[nodes],
+                                    g=rows.g[nodes], x_cap=rows.x_cap[nodes]))
         except TppError as exc:
             refused[names[k]] = exc
     keep = list(np.flatnonzero(held))

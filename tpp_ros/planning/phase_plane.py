@@ -427,7 +427,7 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
         raise TppError(ErrorKind.INVALID_INPUT, 'the grid needs at least 2 nodes, in '
                        'increasing order')
     if check_holding:
-        _check_holding(rows)
+        require_holding(rows)
     halfplanes = node_halfplanes(rows)
     mvc = _max_velocity_curve(halfplanes, rows.x_cap)
     poly = _interval_polygons(halfplanes, ds, mvc)
@@ -473,8 +473,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                              controllable=controllable, switching_points=points)
 
 
-def _check_holding(rows: ConstraintRows):
-    """Every point of the path must be able to hold the arm at rest (documented choice)."""
+def require_holding(rows: ConstraintRows):
+    """Raise HoldingError unless every node can hold the arm at rest (docs/design.md, choice)."""
     excess = np.maximum(rows.g - rows.hi, rows.lo - rows.g)
     if (excess > 0.0).any():
         k, r = np.unravel_index(int(np.argmax(excess)), excess.shape)
@@ -594,7 +594,7 @@ def drive_optimal_profile(drive_rows, x_start: float = 0.0, x_end: float = 0.0,
     at the result, and the profile whose ``mvc`` is the exact curve
     (:meth:`DriveConstraints.max_velocity_curve`, bisection on x vectorised over the nodes).
     """
-    _check_holding(drive_rows.rest_rows())
+    require_holding(drive_rows.rest_rows())
     mvc = drive_rows.max_velocity_curve()
     rest = np.zeros(len(drive_rows.s))
     warm = x_guess is not None
