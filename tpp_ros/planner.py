@@ -454,18 +454,20 @@ def _refine(robot, joint_path, state: _GridState, split: np.ndarray) -> _GridSta
                       g=index.merge(state.g, g))
 
 
-def _plan_profile_or_refine(robot, joint_path, state: _GridState, options: PlanOptions):
+def _plan_profile_or_refine(robot, joint_path, state: _GridState, options: PlanOptions,
+                            x_guess=None):
     """Plan the profile; where the grid admits none, refine around the place and try again.
 
     Next to a sharp dip of the maximum-velocity curve a coarse grid can admit no profile at
     all (the trapezoidal rule cannot follow the dip) where a finer one does: such a refusal
     (:class:`NoProfileOnGrid`, unlike the holding check's) is only final once the intervals
     around it have been split INFEASIBLE_ROUNDS times. Every place where it happens (a path
-    of many pieces can have one on each) is refined in the same round.
+    of many pieces can have one on each) is refined in the same round. ``x_guess``: a
+    profile (s, x) of a coarser grid, the warm start of the drive rows' linearisation.
     """
     for _ in range(INFEASIBLE_ROUNDS):
         try:
-            rows, profile = _plan_profile(robot, state, options)
+            rows, profile = _plan_profile(robot, state, options, x_guess)
             return state, rows, profile
         except NoProfileOnGrid as exc:
             s = state.grid.s
@@ -473,14 +475,16 @@ def _plan_profile_or_refine(robot, joint_path, state: _GridState, options: PlanO
             k = np.clip(np.searchsorted(s, worst), 0, len(s) - 2)
             split = np.where(state.grid.around(k, INFEASIBLE_SPREAD), INFEASIBLE_SPLIT, 1)
             state = _refine(robot, joint_path, state, split)
-    rows, profile = _plan_profile(robot, state, options)
+    rows, profile = _plan_profile(robot, state, options, x_guess)
     return state, rows, profile
 
 
-def _plan_profile(robot, state: _GridState, options: PlanOptions):
+def _plan_profile(robot, state: _GridState, options: PlanOptions, x_guess=None):
     """Constraint rows and the time-optimal profile on the state's grid."""
     grid, samples = state.grid, state.samples
     if robot.drives is not None and robot.drives.speed_dependent:
+        # A coarser grid's profile starts the linearisation near its fixed point.
+        guess = None if x_guess is None else np.interp(grid.s, *x_guess)
         drive_rows = DriveConstraints(grid.s, state.m, state.b, state.g, robot.torque_min,
                                       robot.torque_max, robot.joint_names, samples.dq,
                                       robot.drives, ddq=samples.ddq,
@@ -490,7 +494,7 @@ def _plan_profile(robot, state: _GridState, options: PlanOptions):
         return drive_optimal_profile(drive_rows, x_start=options.start_speed ** 2,
                                      x_end=options.end_speed ** 2,
                                      corner_nodes=grid.stop_nodes,
-                                     junction_nodes=grid.junction_nodes)
+                                     junction_nodes=grid.junction_nodes, x_guess=guess)
     rows = build_constraints(grid.s, state.m, state.b, state.g, robot.torque_min,
                              robot.torque_max, robot.joint_names, dq=samples.dq,
                              ddq=samples.ddq, velocity_max=robot.velocity_max,
@@ -857,8 +861,10 @@ def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = T
         # Interpolation error falls as h^2, the bulge of x as h: split by the larger need.
         need = error / ROW_ERROR_TOL
         split = np.where(need > 1.0, np.ceil(np.minimum(need, MAX_SPLIT)), 1).astype(int)
+        coarse = (state.grid.s, profile.x)
         state = _refine(robot, joint_path, state, split)
-        state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options)
+        state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options,
+                                                       coarse)
         lap('refinement')
     return path, joint_path, state, rows, profile
 
