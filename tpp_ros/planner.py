@@ -853,9 +853,11 @@ def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = T
     lap('cache')
     state = _GridState(grid, samples, m, b, g)
     state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options)
-    lap('phase_plane')
+    stage = 'phase_plane'               # the accuracy check counts with the plan it checks
     for _ in range(REFINE_ROUNDS if refine else 0):
         error = interval_error(rows, profile)
+        lap(stage)
+        stage = 'refinement'
         if error.max() <= ROW_ERROR_TOL:
             break
         # Interpolation error falls as h^2, the bulge of x as h: split by the larger need.
@@ -865,7 +867,7 @@ def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = T
         state = _refine(robot, joint_path, state, split)
         state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options,
                                                        coarse)
-        lap('refinement')
+    lap(stage)
     return path, joint_path, state, rows, profile
 
 
