@@ -20,10 +20,11 @@ import pytest
 
 from robots import puma, PUMA_A3_PRINTED_YAML, random_robot, random_robot_dict, random_states
 from tpp_ros.reference import lagrange_euler as le
-from tpp_ros.robot import dynamics as rnea
+from tpp_ros.robot import dynamics as rnea, reduced_dynamics as reduced
 from tpp_ros.robot.kinematics import (forward_kinematics, frame_transforms, jacobian,
                                       jacobian_dot_qdot, position_hessian)
 from tpp_ros.robot.model import load_robot, robot_from_dict
+from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 
 TORQUE_TOL = 1e-9     # N m (N for prismatic joints): RNEA vs Lagrange-Euler
 STATES = 25           # random states per robot
@@ -128,6 +129,27 @@ def test_terms_add_up_to_inverse_dynamics(robot, states):
                + dyn.coriolis_centrifugal(robot, q, qd) + dyn.gravity_torque(robot, q))
         np.testing.assert_allclose(tau, dyn.inverse_dynamics(robot, q, qd, qdd),
                                    rtol=0, atol=TORQUE_TOL)
+
+
+def test_reduced_dynamics_single_pass_matches_lagrange_euler(robot, states):
+    """Eq. 21 in one pass: m = M q', b = M q'' + q'^T C q', g = G as Lagrange-Euler has them."""
+    q, dq, ddq = states
+    m, b, g = reduced_dynamics(robot, q, dq, ddq)
+    mass = le.mass_matrix(robot, q)                      # I^a included
+    np.testing.assert_allclose(m, np.einsum('nij,nj->ni', mass, dq), rtol=0, atol=TORQUE_TOL)
+    np.testing.assert_allclose(b, np.einsum('nij,nj->ni', mass, ddq)
+                               + le.coriolis_centrifugal(robot, q, dq), rtol=0, atol=TORQUE_TOL)
+    np.testing.assert_allclose(g, le.gravity_torque(robot, q), rtol=0, atol=TORQUE_TOL)
+
+
+def test_reduced_dynamics_in_chunks_equals_one_batch(monkeypatch):
+    """Beyond CHUNK nodes the batch is cut into chunks: every node's numbers stay the same."""
+    robot = puma()
+    q, dq, ddq = random_states(np.random.default_rng(7), robot, 2 * 64 + 5)
+    whole = reduced_dynamics(robot, q, dq, ddq)
+    monkeypatch.setattr(reduced, 'CHUNK', 64)
+    for x, y in zip(reduced_dynamics(robot, q, dq, ddq), whole):
+        np.testing.assert_array_equal(x, y)
 
 
 @DYNAMICS

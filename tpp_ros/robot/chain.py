@@ -145,25 +145,33 @@ def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LinkInertia:
-    """Centres of mass (3, n, N) and inertia tensors (3, 3, n, N) of the links, base frame."""
+    """Centres of mass (3, n, N) and inertia tensors (3, 3, n, N) of the links, base frame.
+
+    ``lever`` (3, n, N) is the centre of mass seen from the link's own frame origin o_(i+1)
+    (its frame's rotation times the centre of mass given in that frame).
+    """
 
     com: np.ndarray
     tensor: np.ndarray    # about the centre of mass: I_b = R I R^T
+    lever: np.ndarray
 
 
 def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
-    """Rotate each link's centre of mass and inertia tensor into the base frame."""
+    """Rotate each link's centre of mass and inertia tensor into the base frame.
+
+    I_b = R I R^T column by column: (R I)[:, c] = sum_d R[:, d] I[d, c], then
+    I_b[:, b] = sum_c (R I)[:, c] R[b, c], each step on all links and nodes at once.
+    """
     R = fr.R[:, :, 1:]                                        # (3, 3, n, N)
-    com = fr.o[:, 1:] + R[:, 0] * robot.com[:, 0][None, :, None] \
-        + R[:, 1] * robot.com[:, 1][None, :, None] + R[:, 2] * robot.com[:, 2][None, :, None]
-    # I_b = R I R^T = sum_a lam_a (R e_a)(R e_a)^T over the principal axes e_a of I.
-    lam, vec = np.linalg.eigh(robot.inertia)                  # vec[i][:, a]: axis a, link frame
-    tensor = 0.0
-    for a in range(3):
-        e = (R[:, 0] * vec[:, 0, a][None, :, None] + R[:, 1] * vec[:, 1, a][None, :, None]
-             + R[:, 2] * vec[:, 2, a][None, :, None])         # (3, n, N)
-        tensor = tensor + lam[:, a][None, None, :, None] * e[:, None] * e[None, :]
-    return LinkInertia(com=com, tensor=tensor)
+    local = robot.com.T[:, :, None]                           # (3, n, 1)
+    lever = R[:, 0] * local[0] + R[:, 1] * local[1] + R[:, 2] * local[2]
+    inertia = robot.inertia[:, :, :, None]                    # (n, 3, 3, 1)
+    rotated = [R[:, 0] * inertia[:, 0, c] + R[:, 1] * inertia[:, 1, c]
+               + R[:, 2] * inertia[:, 2, c] for c in range(3)]   # (R I)[:, c], (3, n, N)
+    tensor = np.empty(R.shape)
+    for b in range(3):
+        tensor[:, b] = rotated[0] * R[b, 0] + rotated[1] * R[b, 1] + rotated[2] * R[b, 2]
+    return LinkInertia(com=fr.o[:, 1:] + lever, tensor=tensor, lever=lever)
 
 
 def _cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:
@@ -196,7 +204,7 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     origin = fr.o[:, :n, None]
     r = fr.o[:, 1:, None] - origin                            # o_i+1 - o_i
     com = links.com[:, :, None]
-    rc = com - fr.o[:, 1:, None]
+    rc = links.lever[:, :, None]
     rev = robot.revolute[None, :, None, None]
     qdd_z = qdd[None] * Z                                     # (3, n, k, N)
     if qd is not None:
