@@ -36,6 +36,8 @@ _SOLVE_TOLERANCE = 4.0 * _EPS
 #: bracket of 1/128 to adjacent doubles in at most ~64 steps near u = 0 (down to ~1e-300 with
 #: a vanishing |p_u|, a few more); Newton's steps make it far fewer.
 _SOLVE_ITERATIONS = 100
+#: Evaluations a Bezier path keeps for repeated position arrays (see BezierPath.evaluate).
+_RECENT = 4
 
 
 def _check_points(points, count=None) -> np.ndarray:
@@ -176,6 +178,10 @@ class BezierPath(Path):
         seg = self._integrate_speed(self._u_table[:-1], self._u_table[1:])
         self._s_table = np.concatenate(([0.0], np.cumsum(seg)))
         self._v_table = self._speed(self._u_table)
+        self._curve_table = np.linalg.norm(self._accel_vec(self._u_table), axis=-1)  # |p_uu|
+        # |p_uu| is linear in u: its largest value bounds |d^2 s/du^2| = |d|p_u|/du| anywhere.
+        self._curve_max = float(self._curve_table.max())
+        self._recent = ()             # ((s key, (p, p_s, p_ss)), ...), newest first
         self.length = float(self._s_table[-1])
         if self.length < _MIN_LENGTH:
             raise TppError('degenerate_path', 'all control points coincide: the path has zero '
@@ -252,7 +258,7 @@ class BezierPath(Path):
         node_u = np.where(left, u0, u1)
         node_v = np.where(left, v0, v1)
         h_u = u1 - u0
-        curve = np.linalg.norm(self._accel_vec(node_u), axis=-1)
+        curve = self._curve_table[np.where(left, j, j + 1)]
         jerk = np.linalg.norm(self._d2[1] - self._d2[0])
         slow = node_v < curve * h_u
         flat = (node_v < jerk * h_u * h_u) & (curve < jerk * h_u)
@@ -290,6 +296,10 @@ class BezierPath(Path):
             step = x - np.divide(err, speed, out=np.full_like(err, np.inf), where=speed > 0.0)
             inside = (step > a) & (step < b)
             u[active] = np.where(done, x, np.where(inside, step, mid))
+            # A Newton step leaves the residual |s''| dx^2 / 2 <= max |p_uu| dx^2 / 2: where
+            # that is within a quarter of the tolerance, the step is the solution as it stands.
+            dx = x - step
+            done |= inside & (0.5 * self._curve_max * dx * dx <= 0.25 * _SOLVE_TOLERANCE * tg)
             lo[active], hi[active] = a, b
             active = active[~done]
             if not len(active):
@@ -297,8 +307,23 @@ class BezierPath(Path):
         return u
 
     def evaluate(self, s, piece=None):
-        """Return p, p_s, p_ss by the chain rule through u(s) (Eq. 18)."""
-        u = self.parameter(np.atleast_1d(s))
+        """Return p, p_s, p_ss by the chain rule through u(s) (Eq. 18).
+
+        The last _RECENT results are kept (copies handed out): a plan evaluates the same grid
+        once per IK branch it tries.
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        key = (s.shape, s.tobytes())
+        for seen, result in self._recent:
+            if seen == key:
+                return tuple(a.copy() for a in result)
+        result = self._evaluate(s)
+        # One assignment: a thread evaluating meanwhile sees the old tuple or the new one.
+        self._recent = ((key, tuple(a.copy() for a in result)),) + self._recent[:_RECENT - 1]
+        return result
+
+    def _evaluate(self, s):
+        u = self.parameter(s)
         p = self.point(u)
         pu = self._speed_vec(u)
         puu = self._accel_vec(u)

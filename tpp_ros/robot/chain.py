@@ -148,7 +148,7 @@ class LinkInertia:
     """Centres of mass (3, n, N) and inertia tensors (3, 3, n, N) of the links, base frame.
 
     ``lever`` (3, n, N) is the centre of mass seen from the link's own frame origin o_(i+1)
-    (its frame's rotation times the centre of mass given in that frame).
+    (see :func:`link_centres`).
     """
 
     com: np.ndarray
@@ -162,16 +162,26 @@ def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
     I_b = R I R^T column by column: (R I)[:, c] = sum_d R[:, d] I[d, c], then
     I_b[:, b] = sum_c (R I)[:, c] R[b, c], each step on all links and nodes at once.
     """
+    com, lever = link_centres(robot, fr)
     R = fr.R[:, :, 1:]                                        # (3, 3, n, N)
-    local = robot.com.T[:, :, None]                           # (3, n, 1)
-    lever = R[:, 0] * local[0] + R[:, 1] * local[1] + R[:, 2] * local[2]
     inertia = robot.inertia[:, :, :, None]                    # (n, 3, 3, 1)
     rotated = [R[:, 0] * inertia[:, 0, c] + R[:, 1] * inertia[:, 1, c]
                + R[:, 2] * inertia[:, 2, c] for c in range(3)]   # (R I)[:, c], (3, n, N)
     tensor = np.empty(R.shape)
     for b in range(3):
         tensor[:, b] = rotated[0] * R[b, 0] + rotated[1] * R[b, 1] + rotated[2] * R[b, 2]
-    return LinkInertia(com=fr.o[:, 1:] + lever, tensor=tensor, lever=lever)
+    return LinkInertia(com=com, tensor=tensor, lever=lever)
+
+
+def link_centres(robot: RobotModel, fr: ChainFrames):
+    """Centres of mass c_i (3, n, N) in the base frame and c_i - o_(i+1), their levers.
+
+    The lever is the link frame's rotation times the centre of mass given in that frame.
+    """
+    R = fr.R[:, :, 1:]
+    local = robot.com.T[:, :, None]                           # (3, n, 1)
+    lever = R[:, 0] * local[0] + R[:, 1] * local[1] + R[:, 2] * local[2]
+    return fr.o[:, 1:] + lever, lever
 
 
 def _cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:

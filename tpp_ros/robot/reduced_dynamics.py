@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tpp_ros.robot.chain import _cumsum_links, chain_frames, ChainFrames, cross3, link_inertia
+from tpp_ros.robot.chain import _cumsum_links, chain_frames, ChainFrames, cross3, link_centres
 from tpp_ros.robot.model import RobotModel
 
 #: Nodes per recursion: its (3, n, 2, N) temporaries then stay in the CPU cache.
@@ -51,6 +51,20 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
+def _inertia_times(robot: RobotModel, fr: ChainFrames, u: np.ndarray) -> np.ndarray:
+    """Return I_b u = R (I (R^T u)) for vectors u (3, n, k, N) on the links, base frame.
+
+    In the link frames, where the inertia I of each link is constant: cheaper than forming
+    the base-frame tensors R I R^T.
+    """
+    R = fr.R[:, :, 1:, None]                                  # (3, 3, n, 1, N)
+    inertia = robot.inertia[:, :, :, None, None]              # (n, 3, 3, 1, 1)
+    local = [R[0, c] * u[0] + R[1, c] * u[1] + R[2, c] * u[2] for c in range(3)]
+    body = [inertia[:, b, 0] * local[0] + inertia[:, b, 1] * local[1]
+            + inertia[:, b, 2] * local[2] for b in range(3)]
+    return R[:, 0] * body[0] + R[:, 1] * body[1] + R[:, 2] * body[2]
+
+
 def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.ndarray):
     """m, b, g (each (N, n)) for q', q'' of shape (n, N) on the frames ``fr``.
 
@@ -59,7 +73,7 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
     computed once and enter set 1 only.
     """
     n = robot.dof
-    links = link_inertia(robot, fr)
+    com, lever = link_centres(robot, fr)
     z = fr.z[:, :n]                                           # (3, n, N) joint axes z_i
     origin = fr.o[:, :n]                                      # o_i, on axis i
     rev = robot.revolute[:, None]                             # (n, 1)
@@ -81,17 +95,16 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
         slide = ~rev
         step[:, :, 0] += np.where(slide, turn, 0.0)
         step[:, :, 1] += np.where(slide, push + 2.0 * coriolis, 0.0)
-    arm = cross3(alpha, links.lever[:, :, None])              # set 0: omega_i x (c_i - o_(i+1))
+    arm = cross3(alpha, lever[:, :, None])              # set 0: omega_i x (c_i - o_(i+1))
     acc_c = _cumsum_links(step) + arm                         # of the centres of mass
     acc_c[:, :, 1] += cross3(omega, arm[:, :, 0])
-    tensor = links.tensor[:, :, :, None]                      # (3, 3, n, 1, N)
-    moment_c = tensor[:, 0] * alpha[0] + tensor[:, 1] * alpha[1] + tensor[:, 2] * alpha[2]
+    moment_c = _inertia_times(robot, fr, alpha)               # set 0: I_i omega_i
     moment_c[:, :, 1] += cross3(omega, moment_c[:, :, 0])     # omega x I omega
     # Back from the tip: f_i = sum_{l>=i} F_l, the moment about o_i is
     # sum_{l>=i} (c_l x F_l + N_l) - o_i x f_i, and z_i . (o_i x f_i) = f_i . (z_i x o_i).
     force = robot.mass[:, None, None] * acc_c
     f = _cumsum_links(force, reverse=True)
-    moment = _cumsum_links(cross3(links.com[:, :, None], force) + moment_c, reverse=True)
+    moment = _cumsum_links(cross3(com[:, :, None], force) + moment_c, reverse=True)
     axis = z[:, :, None]
     axis_x_origin = cross3(z, origin)                         # z_i x o_i
     tau = _dot(axis, moment) - _dot(f, axis_x_origin[:, :, None])
@@ -100,7 +113,7 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
     # M_i = sum m_l, S_i = sum m_l c_l.
     a0 = -robot.gravity[:, None, None]
     mass_after = np.cumsum(robot.mass[::-1])[::-1][:, None]   # M_i (n, 1)
-    first_moment = _cumsum_links(robot.mass[:, None] * links.com, reverse=True)
+    first_moment = _cumsum_links(robot.mass[:, None] * com, reverse=True)
     g = _dot(a0, cross3(z, first_moment)) - mass_after * _dot(a0, axis_x_origin)
     if sliding:
         slide = ~rev
