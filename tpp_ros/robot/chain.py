@@ -56,13 +56,20 @@ def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
     o[:, 0] = 0.0
     for i in range(n):
         ca, sa, a = np.cos(robot.alpha[i]), np.sin(robot.alpha[i]), robot.a[i]
-        Ri = R[:, :, i]
         # Columns of A_i's rotation: x = (ct, st, 0), y = (-st ca, ct ca, sa),
-        # z = (st sa, -ct sa, ca).
+        # z = (st sa, -ct sa, ca); in the base frame through the columns of T_(i-1).
+        if i == 0:                                            # T_0 = I: A_1 itself
+            R[0, 0, 1], R[1, 0, 1], R[2, 0, 1] = ct[0], st[0], 0.0
+            R[0, 1, 1], R[1, 1, 1], R[2, 1, 1] = -st[0] * ca, ct[0] * ca, sa
+            R[0, 2, 1], R[1, 2, 1], R[2, 2, 1] = st[0] * sa, -ct[0] * sa, ca
+            o[0, 1], o[1, 1], o[2, 1] = a * ct[0], a * st[0], d[0]
+            continue
+        Ri = R[:, :, i]
         x_col = Ri[:, 0] * ct[i] + Ri[:, 1] * st[i]
+        w = Ri[:, 0] * st[i] - Ri[:, 1] * ct[i]               # the rotated -y direction
         R[:, 0, i + 1] = x_col
-        R[:, 1, i + 1] = (-Ri[:, 0] * st[i] + Ri[:, 1] * ct[i]) * ca + Ri[:, 2] * sa
-        R[:, 2, i + 1] = (Ri[:, 0] * st[i] - Ri[:, 1] * ct[i]) * sa + Ri[:, 2] * ca
+        R[:, 1, i + 1] = Ri[:, 2] * sa - w * ca
+        R[:, 2, i + 1] = w * sa + Ri[:, 2] * ca
         o[:, i + 1] = o[:, i] + a * x_col + Ri[:, 2] * d[i]
     tool = robot.tool_offset
     Rn = R[:, :, n]
@@ -88,40 +95,51 @@ def point_jacobians(robot: RobotModel, fr: ChainFrames, points: np.ndarray,
     return Jv, Jw
 
 
+def end_point_jacobian(robot: RobotModel, fr: ChainFrames) -> np.ndarray:
+    """Return the end point's Jacobian (3, n, N): column j is z_j x (p - o_j) or z_j (Eq. 9)."""
+    n = robot.dof
+    z = fr.z[:, :n]
+    columns = cross3(z, fr.p[:, None] - fr.o[:, :n])
+    if not robot.revolute.all():
+        columns = np.where(robot.revolute[:, None], columns, z)
+    return columns
+
+
+def _exclusive_cumsum_links(x: np.ndarray) -> np.ndarray:
+    """Sum over the links before each one (axis 1) of (3, n, ...) arrays: 0 for the first."""
+    out = np.empty_like(x)
+    out[:, 0] = 0.0
+    if x.shape[1] > 1:
+        np.cumsum(x[:, :-1], axis=1, out=out[:, 1:])
+    return out
+
+
 def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.ndarray:
     """Return J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N) (Eq. 14).
 
-    By a velocity recursion: column i of J is z_i x (p - o_i) (or z_i); its time derivative is
-    dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_i x z_i.
+    Column i of J is z_i x (p - o_i) (or z_i); its time derivative is
+    dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_(i-1) x z_i, the
+    angular velocity omega_(i-1) = sum_{j<i} q_dot_j z_j of the link carrying axis i and the
+    origin velocities do_i/dt = sum_{j<i} omega_j x (o_(j+1) - o_j) (+ q_dot_j z_j, prismatic),
+    all joints at once.
     """
     n = robot.dof
-    z, o, p = fr.z, fr.o, fr.p
-    omega = np.zeros_like(p)          # angular velocity of the body carrying axis i
-    odot = np.zeros_like(p)           # velocity of origin i
-    cols = []
-    for i in range(n):
-        zi = z[:, i]
-        zdot = cross3(omega, zi)
-        if robot.revolute[i]:
-            cols.append((zi, zdot, True))
-            omega_next = omega + qd[i] * zi
-            odot_next = odot + cross3(omega_next, o[:, i + 1] - o[:, i])
-        else:
-            cols.append((zi, zdot, False))
-            omega_next = omega
-            odot_next = odot + cross3(omega, o[:, i + 1] - o[:, i]) + qd[i] * zi
-        odot_i = odot
-        cols[-1] = cols[-1] + (odot_i,)
-        omega, odot = omega_next, odot_next
-    pdot = odot + cross3(omega, p - o[:, n])       # the end point rides on the last link
-    acc = 0.0
-    for i, (zi, zdot, rev, odot_i) in enumerate(cols):
-        if rev:
-            jdot = cross3(zdot, p - o[:, i]) + cross3(zi, pdot - odot_i)
-        else:
-            jdot = zdot
-        acc = acc + qd[i] * jdot
-    return acc
+    z, o, p = fr.z[:, :n], fr.o, fr.p
+    turn = qd * z                                             # q_dot_i z_i (3, n, N)
+    rev = robot.revolute[:, None]
+    sliding = not robot.revolute.all()
+    spin = np.where(rev, turn, 0.0) if sliding else turn
+    omega_prev = _exclusive_cumsum_links(spin)                # omega_(i-1)
+    carry = cross3(omega_prev + spin, o[:, 1:] - o[:, :n])    # omega_i x (o_(i+1) - o_i)
+    if sliding:
+        carry += np.where(rev, 0.0, turn)
+    odot = _exclusive_cumsum_links(carry)                     # do_i/dt
+    pdot = odot[:, -1] + carry[:, -1] + cross3(omega_prev[:, -1] + spin[:, -1], p - o[:, n])
+    zdot_qd = cross3(omega_prev, turn)                        # q_dot_i dz_i/dt
+    jdot_qd = cross3(zdot_qd, p[:, None] - o[:, :n]) + cross3(turn, pdot[:, None] - odot)
+    if sliding:
+        jdot_qd = np.where(rev, jdot_qd, zdot_qd)
+    return jdot_qd.sum(axis=1)
 
 
 def inverse3(J: np.ndarray):

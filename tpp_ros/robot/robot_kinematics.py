@@ -33,8 +33,8 @@ import numpy as np
 
 from tpp_ros.errors import ErrorKind, TppError
 from tpp_ros.robot import pose_ik
-from tpp_ros.robot.chain import chain_frames, end_point_bias, inverse3, inverse_dynamics3, \
-    matvec3, point_jacobians
+from tpp_ros.robot.chain import chain_frames, end_point_bias, end_point_jacobian, inverse3, \
+    inverse_dynamics3, matvec3
 from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, PUMA_BRANCHES
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 from tpp_ros.robot.serial_dynamics import _base_acc, serial_frames, serial_newton_euler, \
@@ -56,7 +56,6 @@ JUMP_MIN = 0.3
 _LIMIT_SLACK = 1e-12
 #: Joints the planner plans for each task dimension.
 TASK_JOINTS = {3: 3, 6: 6}
-_ALL_JOINTS = np.ones((1, 3), dtype=bool)
 
 
 def wrap(q):
@@ -140,7 +139,7 @@ class DHKinematics:
 
     def task_jacobian(self, fr, dim: int = 3):
         """End-point Jacobian (3, 3, N)."""
-        return point_jacobians(self.robot, fr, fr.p[:, None], _ALL_JOINTS)[0][:, 0]
+        return end_point_jacobian(self.robot, fr)
 
     def task_bias(self, fr, dq, dim: int = 3):
         """J-dot q-dot of the end point (3, N) for dq (n, N)."""
