@@ -214,11 +214,11 @@ class BezierPath(Path):
         return np.sqrt(np.maximum(sq, 0.0))
 
     def _integrate_speed(self, u0, u1):
-        """Return int_{u0}^{u1} |p_u| du by 8-point Gauss-Legendre, elementwise."""
+        """Return int_{u0}^{u1} |p_u| du by 8-point Gauss-Legendre for 1-D arrays u0, u1."""
         half = 0.5 * (u1 - u0)
         mid = 0.5 * (u1 + u0)
-        nodes = mid[..., None] + half[..., None] * _GL_NODES
-        return half * (self._speed(nodes) @ _GL_WEIGHTS)
+        nodes = mid + half * _GL_NODES[:, None]                   # (8, N): contiguous rows
+        return half * (_GL_WEIGHTS @ self._speed(nodes))
 
     def parameter(self, s):
         """Return u(s), the inverse of the arc length, to rounding.
@@ -316,42 +316,47 @@ class BezierPath(Path):
         key = (s.shape, s.tobytes())
         for seen, result in self._recent:
             if seen == key:
-                return tuple(a.copy() for a in result)
+                return tuple(a.copy(order='K') for a in result)
         result = self._evaluate(s)
         # One assignment: a thread evaluating meanwhile sees the old tuple or the new one.
-        self._recent = ((key, tuple(a.copy() for a in result)),) + self._recent[:_RECENT - 1]
+        self._recent = ((key, tuple(a.copy(order='K') for a in result)),) \
+            + self._recent[:_RECENT - 1]
         return result
 
     def _evaluate(self, s):
+        # Component-first (3, N) arrays, returned transposed: the same arithmetic as point,
+        # _speed_vec and _accel_vec, on contiguous rows.
         u = self.parameter(s)
-        p = self.point(u)
-        pu = self._speed_vec(u)
-        puu = self._accel_vec(u)
-        speed = np.linalg.norm(pu, axis=-1)
+        w = 1.0 - u
+        c0, c1, c2, c3 = self._c[:, :, None]
+        p = c0 + u * (c1 + u * (c2 + u * c3))
+        a, b, c = self._diff[:, :, None]
+        pu = 3.0 * (a * (w * w) + b * (2.0 * u * w) + c * (u * u))
+        speed = np.sqrt(pu[0] * pu[0] + pu[1] * pu[1] + pu[2] * pu[2])
         # Where p_u vanishes (coinciding control points at an end) the tangent is the limit
         # direction p_uu; the curvature there is irrelevant because the arm is at rest.
         tiny = speed < 1e-12 * max(self.length, 1.0)
         safe = np.where(tiny, 1.0, speed)
-        p_s = pu / safe[:, None]
+        p_s = pu / safe
         if tiny.any():
             # p_u ~ p_uu (u - u0) near the zero: the tangent is +p_uu leaving u0 = 0 and
             # -p_uu arriving at u0 = 1. Where p_uu vanishes too (three coinciding control
             # points) p_u ~ p_uuu (u - u0)^2 / 2: the tangent is +p_uuu at either end.
-            lim = np.where((u[tiny] > 0.5)[:, None], -puu[tiny], puu[tiny])
+            puu = self._accel_vec(u[tiny])
+            lim = np.where((u[tiny] > 0.5)[:, None], -puu, puu)
             norm = np.linalg.norm(lim, axis=-1, keepdims=True)
             flat = norm[:, 0] < 1e-12 * max(self.length, 1.0)
             p_uuu = self._d2[1] - self._d2[0]
             lim[flat] = p_uuu
             norm[flat] = np.linalg.norm(p_uuu)
-            p_s[tiny] = lim / norm
+            p_s[:, tiny] = (lim / norm).T
         # p_ss = (p_uu - (p_uu . p_s) p_s) / |p_u|^2 = (p_u x p_uu) x p_u / |p_u|^4.
-        uu = u[:, None]
-        w = 1.0 - uu
-        cross = (self._cross[0] * (w * w) + self._cross[1] * (uu * w)
-                 + self._cross[2] * (uu * uu))
-        p_ss = np.cross(cross, pu) / (safe ** 4)[:, None]
-        p_ss[tiny] = 0.0
-        return p, p_s, p_ss
+        x0, x1, x2 = self._cross[:, :, None]
+        n = x0 * (w * w) + x1 * (u * w) + x2 * (u * u)            # p_u x p_uu
+        p_ss = np.array((n[1] * pu[2] - n[2] * pu[1], n[2] * pu[0] - n[0] * pu[2],
+                         n[0] * pu[1] - n[1] * pu[0])) / safe ** 4
+        p_ss[:, tiny] = 0.0
+        return p.T, p_s.T, p_ss.T
 
 
 class CompositePath(Path):

@@ -105,41 +105,47 @@ def end_point_jacobian(robot: RobotModel, fr: ChainFrames) -> np.ndarray:
     return columns
 
 
-def _exclusive_cumsum_links(x: np.ndarray) -> np.ndarray:
-    """Sum over the links before each one (axis 1) of (3, n, ...) arrays: 0 for the first."""
-    out = np.empty_like(x)
-    out[:, 0] = 0.0
-    if x.shape[1] > 1:
-        np.cumsum(x[:, :-1], axis=1, out=out[:, 1:])
-    return out
-
-
 def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.ndarray:
     """Return J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N) (Eq. 14).
 
-    Column i of J is z_i x (p - o_i) (or z_i); its time derivative is
-    dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_(i-1) x z_i, the
-    angular velocity omega_(i-1) = sum_{j<i} q_dot_j z_j of the link carrying axis i and the
-    origin velocities do_i/dt = sum_{j<i} omega_j x (o_(j+1) - o_j) (+ q_dot_j z_j, prismatic),
-    all joints at once.
+    By a velocity recursion: column i of J is z_i x (p - o_i) (or z_i); its time derivative is
+    dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_i x z_i, omega_i the
+    angular velocity of the link carrying axis i (the base's, zero, for i = 0: its terms are
+    skipped).
     """
     n = robot.dof
-    z, o, p = fr.z[:, :n], fr.o, fr.p
-    turn = qd * z                                             # q_dot_i z_i (3, n, N)
-    rev = robot.revolute[:, None]
-    sliding = not robot.revolute.all()
-    spin = np.where(rev, turn, 0.0) if sliding else turn
-    omega_prev = _exclusive_cumsum_links(spin)                # omega_(i-1)
-    carry = cross3(omega_prev + spin, o[:, 1:] - o[:, :n])    # omega_i x (o_(i+1) - o_i)
-    if sliding:
-        carry += np.where(rev, 0.0, turn)
-    odot = _exclusive_cumsum_links(carry)                     # do_i/dt
-    pdot = odot[:, -1] + carry[:, -1] + cross3(omega_prev[:, -1] + spin[:, -1], p - o[:, n])
-    zdot_qd = cross3(omega_prev, turn)                        # q_dot_i dz_i/dt
-    jdot_qd = cross3(zdot_qd, p[:, None] - o[:, :n]) + cross3(turn, pdot[:, None] - odot)
-    if sliding:
-        jdot_qd = np.where(rev, jdot_qd, zdot_qd)
-    return jdot_qd.sum(axis=1)
+    z, o, p = fr.z, fr.o, fr.p
+    omega = None                      # angular velocity of the body carrying axis i (None: 0)
+    odot = None                       # velocity of origin i (None: zero)
+    cols = []
+    for i in range(n):
+        zi = z[:, i]
+        zdot = None if omega is None else cross3(omega, zi)
+        cols.append((zi, zdot, odot))
+        lever = o[:, i + 1] - o[:, i]
+        if robot.revolute[i]:
+            omega = _add(omega, qd[i] * zi)
+            odot = _add(odot, cross3(omega, lever))
+        else:
+            odot = _add(_add(odot, None if omega is None else cross3(omega, lever)), qd[i] * zi)
+    pdot = _add(odot, None if omega is None else cross3(omega, p - o[:, n]))
+    acc = None
+    for i, (zi, zdot, odot_i) in enumerate(cols):
+        if robot.revolute[i]:
+            jdot = cross3(zi, pdot if odot_i is None else pdot - odot_i)
+            if zdot is not None:
+                jdot += cross3(zdot, p - o[:, i])
+        elif zdot is not None:
+            jdot = zdot
+        else:
+            continue
+        acc = _add(acc, qd[i] * jdot)
+    return np.zeros_like(p) if acc is None else acc
+
+
+def _add(a, b):
+    """Return a + b, None standing for zero."""
+    return b if a is None else a if b is None else a + b
 
 
 def inverse3(J: np.ndarray):

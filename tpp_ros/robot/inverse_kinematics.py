@@ -39,31 +39,44 @@ def puma3r_branches(robot: RobotModel, points: np.ndarray, names=None) -> dict:
     ``x2 = a2 c2 + a3 c23 + d4 s23``: a shoulder rotation followed by a planar 2R arm of links
     a2 and rho = sqrt(a3^2 + d4^2).
     """
-    p = np.atleast_2d(points)
-    a2, a3, d3, d4 = robot.a[1], robot.a[2], robot.d[2], robot.tool_offset[2]
-    rho = np.hypot(a3, d4)
-    phi = np.arctan2(d4, a3)
-    r2 = p[:, 0] ** 2 + p[:, 1] ** 2 - d3 ** 2          # x2^2
-    cos_psi_num = r2 + p[:, 2] ** 2 - a2 ** 2 - rho ** 2
-    cos_psi = cos_psi_num / (2.0 * a2 * rho)
-    reachable = (r2 >= 0.0) & (np.abs(cos_psi) <= 1.0)
-    x2_abs = np.sqrt(np.clip(r2, 0.0, None))
-    psi_abs = np.arccos(np.clip(cos_psi, -1.0, 1.0))
-    azimuth = np.arctan2(p[:, 1], p[:, 0])
-    y = -p[:, 2]
-    sin_psi, cos_psi = np.sin(psi_abs), np.cos(psi_abs)
-    out = {}
-    for name in (PUMA_BRANCHES if names is None else names):
+    geometry = Puma3rGeometry(robot, points)
+    return {name: geometry.branch(name) for name in (PUMA_BRANCHES if names is None else names)}
+
+
+class Puma3rGeometry:
+    """What the four branches of :func:`puma3r_branches` share, computed once for the points.
+
+    ``branch(name)`` then costs only that branch's own terms (the sign choices).
+    """
+
+    def __init__(self, robot: RobotModel, points: np.ndarray):
+        p = np.atleast_2d(points)
+        a2, a3, d3, d4 = robot.a[1], robot.a[2], robot.d[2], robot.tool_offset[2]
+        rho = np.hypot(a3, d4)
+        r2 = p[:, 0] ** 2 + p[:, 1] ** 2 - d3 ** 2          # x2^2
+        cos_psi_num = r2 + p[:, 2] ** 2 - a2 ** 2 - rho ** 2
+        cos_psi = cos_psi_num / (2.0 * a2 * rho)
+        self.reachable = (r2 >= 0.0) & (np.abs(cos_psi) <= 1.0)
+        self._x2_abs = np.sqrt(np.clip(r2, 0.0, None))
+        self._psi_abs = np.arccos(np.clip(cos_psi, -1.0, 1.0))
+        self._azimuth = np.arctan2(p[:, 1], p[:, 0])
+        self._y = -p[:, 2]
+        self._sin_psi, self._cos_psi = np.sin(self._psi_abs), np.cos(self._psi_abs)
+        self._robot, self._a2, self._d3, self._rho = robot, a2, d3, rho
+        self._phi = np.arctan2(d4, a3)
+
+    def branch(self, name: str) -> IkSolution:
+        """Return the branch ``name`` of PUMA_BRANCHES (q wrapped to [-pi, pi))."""
         shoulder, elbow = PUMA_BRANCHES[name]
-        x2 = shoulder * x2_abs
-        q1 = azimuth - np.arctan2(d3, x2)
-        psi = elbow * psi_abs
-        q2 = np.arctan2(y, x2) - np.arctan2(rho * elbow * sin_psi, a2 + rho * cos_psi)
-        q3 = psi + phi
-        q = np.stack((q1, q2, q3), axis=1) - robot.theta
+        x2 = shoulder * self._x2_abs
+        q1 = self._azimuth - np.arctan2(self._d3, x2)
+        psi = elbow * self._psi_abs
+        q2 = np.arctan2(self._y, x2) - np.arctan2(self._rho * elbow * self._sin_psi,
+                                                  self._a2 + self._rho * self._cos_psi)
+        q3 = psi + self._phi
+        q = np.stack((q1, q2, q3), axis=1) - self._robot.theta
         q = (q + np.pi) % (2.0 * np.pi) - np.pi         # wrap to [-pi, pi)
-        out[name] = IkSolution(q=q, reachable=reachable)
-    return out
+        return IkSolution(q=q, reachable=self.reachable)
 
 
 def numeric_ik(robot: RobotModel, points: np.ndarray, q0: np.ndarray,

@@ -60,8 +60,11 @@ def _inertia_times(robot: RobotModel, fr: ChainFrames, u: np.ndarray) -> np.ndar
     R = fr.R[:, :, 1:, None]                                  # (3, 3, n, 1, N)
     inertia = robot.inertia[:, :, :, None, None]              # (n, 3, 3, 1, 1)
     local = [R[0, c] * u[0] + R[1, c] * u[1] + R[2, c] * u[2] for c in range(3)]
-    body = [inertia[:, b, 0] * local[0] + inertia[:, b, 1] * local[1]
-            + inertia[:, b, 2] * local[2] for b in range(3)]
+    if np.count_nonzero(robot.inertia - robot.inertia * np.eye(3)):
+        body = [inertia[:, b, 0] * local[0] + inertia[:, b, 1] * local[1]
+                + inertia[:, b, 2] * local[2] for b in range(3)]
+    else:                     # principal axes along the link frame's: the same, without zeros
+        body = [inertia[:, b, b] * local[b] for b in range(3)]
     return R[:, 0] * body[0] + R[:, 1] * body[1] + R[:, 2] * body[2]
 
 

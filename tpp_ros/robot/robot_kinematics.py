@@ -35,7 +35,8 @@ from tpp_ros.errors import ErrorKind, TppError
 from tpp_ros.robot import pose_ik
 from tpp_ros.robot.chain import chain_frames, end_point_bias, end_point_jacobian, inverse3, \
     inverse_dynamics3, matvec3
-from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, PUMA_BRANCHES
+from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, Puma3rGeometry, \
+    PUMA_BRANCHES
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 from tpp_ros.robot.serial_dynamics import _base_acc, serial_frames, serial_newton_euler, \
     serial_reduced_dynamics, tool_bias, tool_jacobian
@@ -179,13 +180,13 @@ class DHKinematics:
                 # PUMA_BRANCHES, so that rounding in the path cannot swap them.
                 coarse = puma3r_branches(robot, p[coarse_nodes(len(p))])
                 names = sorted(names, key=lambda name: round(travel(coarse[name].q), 9))
-            first = puma3r_branches(robot, p, names[:1])[names[0]]
-            unreachable = ~first.reachable
+            geometry = Puma3rGeometry(robot, p)
+            unreachable = ~geometry.reachable
             if unreachable.any():
                 k = int(np.argmax(unreachable))
                 raise TppError(ErrorKind.UNREACHABLE, f'path point {p[k].round(4).tolist()} '
                                'is outside the workspace of the arm', s=s[k])
-            return _LazyBranches(robot, p, names, first.q)
+            return _LazyBranches(geometry, names)
         if branch not in ('auto', 'numeric'):
             raise TppError(ErrorKind.INVALID_INPUT, f'unknown IK branch {branch!r}; choose '
                            'auto or numeric')
@@ -202,21 +203,23 @@ class DHKinematics:
     def ik(self, name, task, q_near):
         """Return the branch ``name`` at the task samples, nearest (mod 2 pi) to q_near (N, n)."""
         if name in PUMA_BRANCHES:
-            q = puma3r_branches(self.robot, task.p, (name,))[name].q
+            q = Puma3rGeometry(self.robot, task.p).branch(name).q
             return q + 2.0 * np.pi * np.round((q_near - q) / (2.0 * np.pi))
         return numeric_ik(self.robot, task.p, q_near).q
 
 
 class _LazyBranches:
-    """The branches in order of preference; each one's IK is solved only when it is tried."""
+    """The branches in order of preference; each one's IK is solved only when it is tried.
 
-    def __init__(self, robot, p, names, first_q):
-        self._robot, self._p, self._names, self._first = robot, p, names, first_q
+    What they share (:class:`Puma3rGeometry`) is computed once for all of them.
+    """
+
+    def __init__(self, geometry, names):
+        self._geometry, self._names = geometry, names
 
     def __iter__(self):
-        yield self._names[0], self._first
-        for name in self._names[1:]:
-            yield name, puma3r_branches(self._robot, self._p, (name,))[name].q
+        for name in self._names:
+            yield name, self._geometry.branch(name).q
 
 
 def _numeric_path_ik(robot, p, seed, s):
