@@ -111,6 +111,26 @@ class JointSamples:
 
 #: Fields of a frames record without the batch axis (the SerialFrames principal moments).
 _UNBATCHED = frozenset({'moments'})
+#: Nodes per pass of the pointwise kinematics (Jacobians, their inverses, J' q'): the
+#: temporaries of a pass then stay in the CPU cache.
+CHUNK = 4096
+
+
+def _chunks(count: int):
+    """Return slices of at most CHUNK of ``count`` nodes, in order."""
+    return [slice(start, start + CHUNK) for start in range(0, max(count, 1), CHUNK)]
+
+
+def _node_count(fr) -> int:
+    """Return the number of configurations of a frames record (its batch axis is last)."""
+    name = next(n for n in fr.__dataclass_fields__ if n not in _UNBATCHED)
+    return getattr(fr, name).shape[-1]
+
+
+def _frames_part(fr, part: slice):
+    """Return the frames of the nodes ``part`` of a frames record (views, no copies)."""
+    return type(fr)(**{name: getattr(fr, name) if name in _UNBATCHED
+                       else getattr(fr, name)[..., part] for name in fr.__dataclass_fields__})
 
 
 class JointPath:
@@ -147,8 +167,8 @@ class JointPath:
             if problem is None:
                 jp = cls(robot, path, name, s, q)
                 fr = kin.frames(q)
-                J = kin.task_jacobian(fr, dim)
-                problem = jp._singularity(s, piece, kin.smallest_singular_value(J), J)
+                J, sv = jp._jacobians(fr)
+                problem = jp._singularity(s, piece, sv, J)
             if problem is not None:
                 problems.append(problem)
                 continue
@@ -200,13 +220,29 @@ class JointPath:
         fr = kin.frames(q)
         return self._derivatives(s, task, q, fr, kin.task_jacobian(fr, self.dim))
 
-    def _derivatives(self, s, task, q, fr, J):
-        """Return the samples with q' = J^-1 x_s and q'' = J^-1 (x_ss - J' q') (Eq. 20)."""
+    def _jacobians(self, fr):
+        """Task Jacobians (d, n, N) and their smallest singular values (N,), CHUNK at a time."""
         kin = self.kinematics
-        inv = kin.inverse(J)
-        dq = kin.apply(inv, task.x_s.T)
-        bias = kin.task_bias(fr, dq, self.dim)
-        ddq = kin.apply(inv, task.x_ss.T - bias)
+        parts = [kin.task_jacobian(_frames_part(fr, part), self.dim)
+                 for part in _chunks(_node_count(fr))]
+        J = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1)
+        sv = np.concatenate([kin.smallest_singular_value(Jp) for Jp in parts])
+        return J, sv
+
+    def _derivatives(self, s, task, q, fr, J):
+        """Return the samples with q' = J^-1 x_s and q'' = J^-1 (x_ss - J' q') (Eq. 20).
+
+        CHUNK nodes at a time, so that the temporaries stay in the CPU cache.
+        """
+        kin = self.kinematics
+        dq = np.empty((J.shape[1], len(s)))
+        ddq = np.empty_like(dq)
+        x_s, x_ss = task.x_s.T, task.x_ss.T
+        for part in _chunks(len(s)):
+            inv = kin.inverse(J[..., part])
+            dq[:, part] = kin.apply(inv, x_s[:, part])
+            bias = kin.task_bias(_frames_part(fr, part), dq[:, part], self.dim)
+            ddq[:, part] = kin.apply(inv, x_ss[:, part] - bias)
         pose = task.dim == 6
         return JointSamples(s=s, p=task.p, p_s=task.x_s[:, :3] if pose else task.x_s,
                             p_ss=task.x_ss[:, :3] if pose else task.x_ss, q=q, dq=dq.T,

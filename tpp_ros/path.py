@@ -38,6 +38,8 @@ _SOLVE_TOLERANCE = 4.0 * _EPS
 _SOLVE_ITERATIONS = 100
 #: Evaluations a Bezier path keeps for repeated position arrays (see BezierPath.evaluate).
 _RECENT = 4
+#: Positions per evaluation pass of a Bezier path: its (8, n) temporaries stay in the cache.
+_CHUNK = 4096
 
 
 def _check_points(points, count=None) -> np.ndarray:
@@ -317,7 +319,14 @@ class BezierPath(Path):
         for seen, result in self._recent:
             if seen == key:
                 return tuple(a.copy(order='K') for a in result)
-        result = self._evaluate(s)
+        if len(s) <= _CHUNK:
+            result = self._evaluate(s)
+        else:                               # chunks whose temporaries stay in the CPU cache
+            result = tuple(np.empty((len(s), 3)) for _ in range(3))
+            for start in range(0, len(s), _CHUNK):
+                part = slice(start, start + _CHUNK)
+                for whole, piece in zip(result, self._evaluate(s[part])):
+                    whole[part] = piece
         # One assignment: a thread evaluating meanwhile sees the old tuple or the new one.
         self._recent = ((key, tuple(a.copy(order='K') for a in result)),) \
             + self._recent[:_RECENT - 1]

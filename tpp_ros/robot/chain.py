@@ -41,17 +41,31 @@ class ChainFrames:
         return self.R[:, 2]
 
 
+#: Configurations per pass of :func:`chain_frames`: its temporaries stay in the CPU cache.
+FRAMES_CHUNK = 4096
+
+
 def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
     """Forward kinematics T_i = A_1 ... A_i (Eq. 1-2) for q of shape (N, n)."""
     q = np.atleast_2d(q)
-    qT = q.T                                                  # (n, N)
+    n, N = q.shape[1], q.shape[0]
+    R = np.empty((3, 3, n + 1, N))
+    o = np.empty((3, n + 1, N))
+    p = np.empty((3, N))
+    for start in range(0, N, FRAMES_CHUNK):
+        part = slice(start, start + FRAMES_CHUNK)
+        _fill_frames(robot, q[part].T, R[..., part], o[..., part], p[:, part])
+    return ChainFrames(R=R, o=o, p=p)
+
+
+def _fill_frames(robot: RobotModel, qT: np.ndarray, R: np.ndarray, o: np.ndarray,
+                 p: np.ndarray) -> None:
+    """Write the frames of the configurations qT (n, N) into R, o and p (see ChainFrames)."""
+    n = qT.shape[0]
     rev = robot.revolute[:, None]
     theta = np.where(rev, qT + robot.theta[:, None], robot.theta[:, None])
     d = np.where(rev, robot.d[:, None], qT + robot.d[:, None])
     ct, st = np.cos(theta), np.sin(theta)
-    n, N = qT.shape
-    R = np.empty((3, 3, n + 1, N))
-    o = np.empty((3, n + 1, N))
     R[:, :, 0] = np.eye(3)[:, :, None]
     o[:, 0] = 0.0
     for i in range(n):
@@ -73,8 +87,7 @@ def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
         o[:, i + 1] = o[:, i] + a * x_col + Ri[:, 2] * d[i]
     tool = robot.tool_offset
     Rn = R[:, :, n]
-    p = o[:, n] + Rn[:, 0] * tool[0] + Rn[:, 1] * tool[1] + Rn[:, 2] * tool[2]
-    return ChainFrames(R=R, o=o, p=p)
+    p[:] = o[:, n] + Rn[:, 0] * tool[0] + Rn[:, 1] * tool[1] + Rn[:, 2] * tool[2]
 
 
 def point_jacobians(robot: RobotModel, fr: ChainFrames, points: np.ndarray,
