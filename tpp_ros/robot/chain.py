@@ -163,16 +163,25 @@ def _add(a, b):
 
 def inverse3(J: np.ndarray):
     """Inverse and determinant of 3x3 matrices J (3, 3, N) by the adjugate."""
-    c00 = J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]
-    c01 = J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]
-    c02 = J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]
-    det = J[0, 0] * c00 + J[0, 1] * c01 + J[0, 2] * c02
-    row0 = (c00, J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2], J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1])
-    row1 = (c01, J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0], J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2])
-    row2 = (c02, J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1], J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
-    adj = np.array((row0, row1, row2))
-    safe = np.where(det != 0.0, det, 1.0)
-    return adj / safe, det
+    adj = np.empty(J.shape)
+    scratch = np.empty(J.shape[2:])
+
+    def cofactor(out, a, b, c, d):                            # out = a b - c d
+        np.multiply(a, b, out=out)
+        out -= np.multiply(c, d, out=scratch)
+
+    cofactor(adj[0, 0], J[1, 1], J[2, 2], J[1, 2], J[2, 1])
+    cofactor(adj[1, 0], J[1, 2], J[2, 0], J[1, 0], J[2, 2])
+    cofactor(adj[2, 0], J[1, 0], J[2, 1], J[1, 1], J[2, 0])
+    det = J[0, 0] * adj[0, 0] + J[0, 1] * adj[1, 0] + J[0, 2] * adj[2, 0]
+    cofactor(adj[0, 1], J[0, 2], J[2, 1], J[0, 1], J[2, 2])
+    cofactor(adj[0, 2], J[0, 1], J[1, 2], J[0, 2], J[1, 1])
+    cofactor(adj[1, 1], J[0, 0], J[2, 2], J[0, 2], J[2, 0])
+    cofactor(adj[1, 2], J[0, 2], J[1, 0], J[0, 0], J[1, 2])
+    cofactor(adj[2, 1], J[0, 1], J[2, 0], J[0, 0], J[2, 1])
+    cofactor(adj[2, 2], J[0, 0], J[1, 1], J[0, 1], J[1, 0])
+    adj /= np.where(det != 0.0, det, 1.0)
+    return adj, det
 
 
 def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
