@@ -21,6 +21,7 @@ import pytest
 from robots import puma, PUMA_A3_PRINTED_YAML, random_robot, random_robot_dict, random_states
 from tpp_ros.reference import lagrange_euler as le
 from tpp_ros.robot import dynamics as rnea, reduced_dynamics as reduced
+from tpp_ros.robot.chain import chain_frames, end_point_bias, end_point_jacobian
 from tpp_ros.robot.kinematics import (forward_kinematics, frame_transforms, jacobian,
                                       jacobian_dot_qdot, position_hessian)
 from tpp_ros.robot.model import load_robot, robot_from_dict
@@ -393,6 +394,17 @@ def test_jacobian_dot_qdot_equals_hessian_contraction(robot, states):
     q, qd, _ = states
     H = position_hessian(robot, q)
     np.testing.assert_allclose(jacobian_dot_qdot(robot, q, qd),
+                               np.einsum('nkij,ni,nj->nk', H, qd, qd), rtol=0, atol=1e-12)
+
+
+def test_batched_end_point_jacobian_and_bias_equal_the_hessian_forms(robot, states):
+    """The planner's component-first J and J' q' equal Eq. 9 and q'^T H q' (Eq. 14)."""
+    q, qd, _ = states
+    fr = chain_frames(robot, q)
+    np.testing.assert_allclose(np.moveaxis(end_point_jacobian(robot, fr), -1, 0),
+                               jacobian(robot, q), rtol=0, atol=1e-12)
+    H = position_hessian(robot, q)
+    np.testing.assert_allclose(end_point_bias(robot, fr, qd.T).T,
                                np.einsum('nkij,ni,nj->nk', H, qd, qd), rtol=0, atol=1e-12)
 
 

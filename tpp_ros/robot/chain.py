@@ -121,39 +121,30 @@ def end_point_jacobian(robot: RobotModel, fr: ChainFrames) -> np.ndarray:
 def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.ndarray:
     """Return J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N) (Eq. 14).
 
-    By a velocity recursion: column i of J is z_i x (p - o_i) (or z_i); its time derivative is
-    dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_i x z_i, omega_i the
-    angular velocity of the link carrying axis i (the base's, zero, for i = 0: its terms are
-    skipped).
+    Column i of J is z_i x (p - o_i) (or z_i); its time derivative times q_dot_i is
+
+        omega_(i-1) x (q_dot_i J_i) + q_dot_i z_i x V_i    (the second term revolute only)
+
+    with omega_(i-1) = sum_{j<i} q_dot_j z_j (revolute j) the angular velocity of the link
+    carrying axis i and V_i = sum_{j>=i} q_dot_j J_j the end point's velocity relative to
+    o_i beyond the rotation omega_(i-1) (dz_i/dt = omega_(i-1) x z_i; the Jacobi identity
+    folds dz_i/dt x (p - o_i) + z_i x (omega_(i-1) x (p - o_i)) into the first term).
     """
     n = robot.dof
-    z, o, p = fr.z, fr.o, fr.p
-    omega = None                      # angular velocity of the body carrying axis i (None: 0)
-    odot = None                       # velocity of origin i (None: zero)
-    cols = []
-    for i in range(n):
-        zi = z[:, i]
-        zdot = None if omega is None else cross3(omega, zi)
-        cols.append((zi, zdot, odot))
-        lever = o[:, i + 1] - o[:, i]
-        if robot.revolute[i]:
-            omega = _add(omega, qd[i] * zi)
-            odot = _add(odot, cross3(omega, lever))
-        else:
-            odot = _add(_add(odot, None if omega is None else cross3(omega, lever)), qd[i] * zi)
-    pdot = _add(odot, None if omega is None else cross3(omega, p - o[:, n]))
+    moved = qd * end_point_jacobian(robot, fr)                # q_dot_i J_i (3, n, N)
+    beyond = [None] * n                                       # V_i, summed from the tip
+    for i in range(n - 1, -1, -1):
+        beyond[i] = _add(None if i == n - 1 else beyond[i + 1], moved[:, i])
+    omega = None                                              # omega_(i-1) (None: zero)
     acc = None
-    for i, (zi, zdot, odot_i) in enumerate(cols):
+    for i in range(n):
+        if omega is not None:
+            acc = _add(acc, cross3(omega, moved[:, i]))
         if robot.revolute[i]:
-            jdot = cross3(zi, pdot if odot_i is None else pdot - odot_i)
-            if zdot is not None:
-                jdot += cross3(zdot, p - o[:, i])
-        elif zdot is not None:
-            jdot = zdot
-        else:
-            continue
-        acc = _add(acc, qd[i] * jdot)
-    return np.zeros_like(p) if acc is None else acc
+            turn = qd[i] * fr.z[:, i]                         # q_dot_i z_i
+            acc = _add(acc, cross3(turn, beyond[i]))
+            omega = _add(omega, turn)
+    return np.zeros_like(fr.p) if acc is None else acc
 
 
 def _add(a, b):
