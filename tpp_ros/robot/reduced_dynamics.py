@@ -51,6 +51,18 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
+def _along(a: np.ndarray, v: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+    """Return a . v, or a . (v x w), for a constant vector a (3,) and v, w (3, ...).
+
+    Only the components where a is not zero are computed: gravity is usually along one axis,
+    and the terms skipped are exact zeros.
+    """
+    terms = [a[k] * (v[k] if w is None else
+                     v[(k + 1) % 3] * w[(k + 2) % 3] - v[(k + 2) % 3] * w[(k + 1) % 3])
+             for k in range(3) if a[k] != 0.0]
+    return sum(terms[1:], terms[0]) if terms else np.zeros(v.shape[1:])
+
+
 def _inertia_times(robot: RobotModel, fr: ChainFrames, u: np.ndarray) -> np.ndarray:
     """Return I_b u = R (I (R^T u)) for vectors u (3, n, k, N) on the links, base frame.
 
@@ -111,16 +123,16 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
     axis = z[:, :, None]
     axis_x_origin = cross3(z, origin)                         # z_i x o_i
     tau = _dot(axis, moment) - _dot(f, axis_x_origin[:, :, None])
-    # Gravity alone: link l's weight m_l a0 (a0 = -gravity, the base's fictitious
-    # acceleration) has the moment (S_i - M_i o_i) x a0 about o_i, summed over l >= i with
-    # M_i = sum m_l, S_i = sum m_l c_l.
-    a0 = -robot.gravity[:, None, None]
+    # Gravity alone: the weights m_l a0 of the links l >= i (a0 = -gravity, the base's
+    # fictitious acceleration) have the moment (S_i - M_i o_i) x a0 about o_i, with
+    # M_i = sum m_l and S_i = sum m_l c_l; along z_i: a0 . (z_i x S_i) - M_i a0 . (z_i x o_i).
+    a0 = -robot.gravity
     mass_after = np.cumsum(robot.mass[::-1])[::-1][:, None]   # M_i (n, 1)
     first_moment = _cumsum_links(robot.mass[:, None] * com, reverse=True)
-    g = _dot(a0, cross3(z, first_moment)) - mass_after * _dot(a0, axis_x_origin)
+    g = _along(a0, z, first_moment) - mass_after * _along(a0, axis_x_origin)
     if sliding:
         slide = ~rev
         tau = np.where(slide[:, None], _dot(axis, f), tau)
-        g = np.where(slide, mass_after * _dot(a0, z), g)
+        g = np.where(slide, mass_after * _along(a0, z), g)
     actuator = robot.actuator_inertia[:, None]
     return (tau[:, 0] + actuator * dq).T, (tau[:, 1] + actuator * ddq).T, g.T
