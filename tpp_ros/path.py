@@ -150,9 +150,10 @@ class BezierPath(Path):
     """Cubic Bezier curve of Eq. 17 from four control points r0..r3, by arc length (Eq. 18).
 
     The arc length s(u) = int |p_u| du is tabulated by Gauss-Legendre quadrature. u(s) starts
-    from a cubic Hermite interpolation of that table (du/ds = 1/|p_u| at its nodes) and is
-    solved to rounding by Newton's method safeguarded by bisection on the monotone s(u),
-    inside the table interval (see :meth:`parameter`). This holds also near an end whose
+    from a quintic Hermite interpolation of that table (du/ds = 1/|p_u| and d^2u/ds^2 at its
+    nodes) and is solved to rounding by Newton's method safeguarded by bisection on the
+    monotone s(u), inside the table interval (see :meth:`parameter`); a Newton step whose
+    remaining residual is bounded below the tolerance ends it. This holds also near an end whose
     control points coincide (p0 = p1 or p2 = p3), where |p_u| vanishes and u(s) ~ sqrt(s) is
     not smooth (a plain Newton iteration there stopped up to 1e-3 away in u).
 
@@ -184,10 +185,31 @@ class BezierPath(Path):
         # |p_uu| is linear in u: its largest value bounds |d^2 s/du^2| = |d|p_u|/du| anywhere.
         self._curve_max = float(self._curve_table.max())
         self._recent = ()             # ((s key, (p, p_s, p_ss)), ...), newest first
+        self._hermite = self._hermite_table()
         self.length = float(self._s_table[-1])
         if self.length < _MIN_LENGTH:
             raise TppError('degenerate_path', 'all control points coincide: the path has zero '
                            'length')
+
+    def _hermite_table(self):
+        """Per table interval, h u'(s) and h^2 u''(s) at both nodes (h: the interval in s).
+
+        u' = 1/|p_u|, u'' = -(p_u . p_uu)/|p_u|^4. Where |p_u| is small at a node (below
+        |p_uu| times the interval in u, see :meth:`parameter`) u(s) is not smooth there: the
+        slope is bounded by 3 (u1 - u0) and the second derivative dropped.
+        """
+        u, v = self._u_table, self._v_table
+        h, h_u = np.diff(self._s_table), np.diff(u)
+        safe = np.where(v > 0.0, v, 1.0)
+        bend = np.where(v > 0.0, -np.sum(self._speed_vec(u) * self._accel_vec(u), axis=-1)
+                        / safe ** 4, 0.0)
+        rows = []
+        for node in (slice(0, -1), slice(1, None)):
+            vk = v[node]
+            slope = np.minimum(np.where(vk > 0.0, h / safe[node], h_u), 3.0 * h_u)
+            smooth = vk >= self._curve_table[node] * h_u
+            rows += [slope, np.where(smooth, h * h * bend[node], 0.0)]
+        return np.array(rows)                 # m0, k0, m1, k1: (4, intervals)
 
     def point(self, u):
         """Return p(u) for parameter values u in [0, 1] (Eq. 17)."""
@@ -243,15 +265,15 @@ class BezierPath(Path):
         u1, s1, v1 = self._u_table[j + 1], self._s_table[j + 1], self._v_table[j + 1]
         h = s1 - s0
         t = np.divide(s - s0, h, out=np.zeros_like(s), where=h > 0)
-        # Starting value: cubic Hermite in s with slopes du/ds = 1/|p_u| (bounded where
-        # |p_u| -> 0). Away from a zero of |p_u| one Newton step then reaches rounding.
-        m0 = np.where(v0 > 0.0, h / np.where(v0 > 0.0, v0, 1.0), u1 - u0)
-        m1 = np.where(v1 > 0.0, h / np.where(v1 > 0.0, v1, 1.0), u1 - u0)
-        m0 = np.minimum(m0, 3.0 * (u1 - u0))
-        m1 = np.minimum(m1, 3.0 * (u1 - u0))
-        t2, t3 = t * t, t * t * t
-        u = ((2 * t3 - 3 * t2 + 1) * u0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * u1
-             + (t3 - t2) * m1)
+        # Starting value: quintic Hermite in s with du/ds = 1/|p_u| and d^2u/ds^2 at the
+        # nodes (see _hermite_table). Away from a zero of |p_u| one Newton step then reaches
+        # rounding.
+        m0, k0, m1, k1 = self._hermite[:, j]
+        t3 = t * t * t
+        rise = t3 * (10.0 - t * (15.0 - 6.0 * t))
+        u = ((1.0 - rise) * u0 + rise * u1 + (t - t3 * (6.0 - t * (8.0 - 3.0 * t))) * m0
+             - t3 * (4.0 - t * (7.0 - 3.0 * t)) * m1
+             + 0.5 * t * t * (1.0 - t) ** 3 * k0 + 0.5 * t3 * (1.0 - t) ** 2 * k1)
         # Near a node where |p_u| is small (or zero: coinciding control points) u(s) is not
         # smooth and the Hermite guess is poor: there start from the quadratic model
         # s - s_k = v_k d + |p_uu| d^2 / 2 about the nearer node k (d = |u - u_k|), or from
@@ -281,7 +303,7 @@ class BezierPath(Path):
         left = (s - s0) <= (s1 - s)
         target = np.where(left, s - s0, s1 - s)          # >= 0: distance to the nearer node
         lo, hi = u0.copy(), u1.copy()
-        active = np.arange(len(u))
+        active = slice(None)              # all values at first, then the indices not done
         for _ in range(_SOLVE_ITERATIONS):
             x, lf, tg = u[active], left[active], target[active]
             part = self._integrate_speed(np.where(lf, u0[active], x), np.where(lf, x, u1[active]))
@@ -297,13 +319,14 @@ class BezierPath(Path):
                     | (np.abs(err) <= _EPS * x * speed) | (mid <= a) | (mid >= b))
             step = x - np.divide(err, speed, out=np.full_like(err, np.inf), where=speed > 0.0)
             inside = (step > a) & (step < b)
-            u[active] = np.where(done, x, np.where(inside, step, mid))
             # A Newton step leaves the residual |s''| dx^2 / 2 <= max |p_uu| dx^2 / 2: where
             # that is within a quarter of the tolerance, the step is the solution as it stands.
             dx = x - step
-            done |= inside & (0.5 * self._curve_max * dx * dx <= 0.25 * _SOLVE_TOLERANCE * tg)
+            solved = inside & (0.5 * self._curve_max * dx * dx <= 0.25 * _SOLVE_TOLERANCE * tg)
+            u[active] = np.where(done, x, np.where(inside, step, mid))    # x may be a view
+            done |= solved
             lo[active], hi[active] = a, b
-            active = active[~done]
+            active = np.flatnonzero(~done) if isinstance(active, slice) else active[~done]
             if not len(active):
                 break
         return u
