@@ -569,3 +569,32 @@ def test_valid_counts_build_the_right_path_type():
     for n in (2, 3, 4):
         path = path_from_points(_g1_points(n))
         assert isinstance(path, CompositePath) and len(path.pieces()) == n
+
+
+def test_repeated_evaluation_returns_fresh_equal_arrays():
+    """A Bezier keeps its last evaluations: a repeat gives equal numbers, in arrays of its own."""
+    path = BezierPath(paper.CONTROL_POINTS)
+    s = np.linspace(0.0, path.length, 301)
+    first = path.evaluate(s)
+    expect = [a.copy() for a in first]
+    for a in first:
+        a[:] = np.nan                           # the caller's to change
+    again = path.evaluate(s.copy())
+    for a, b in zip(again, expect):
+        np.testing.assert_array_equal(a, b)
+    other = path.evaluate(s[::2])
+    for a, b in zip(other, expect):
+        np.testing.assert_allclose(a, b[::2], rtol=1e-14, atol=1e-14)
+
+
+def test_long_evaluations_in_chunks_equal_short_ones():
+    """Beyond one pass the positions are evaluated in chunks: every value stays the same.
+
+    (To rounding: the batched quadrature's last bit may depend on the batch.)
+    """
+    path = BezierPath(paper.CONTROL_POINTS)
+    s = np.random.default_rng(3).uniform(0.0, path.length, 9000)
+    whole = path.evaluate(s)
+    for k in range(0, len(s), 997):
+        for a, b in zip(BezierPath(paper.CONTROL_POINTS).evaluate(s[k:k + 997]), whole):
+            np.testing.assert_allclose(a, b[k:k + 997], rtol=1e-14, atol=1e-14)

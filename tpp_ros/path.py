@@ -36,8 +36,10 @@ _SOLVE_TOLERANCE = 4.0 * _EPS
 #: bracket of 1/128 to adjacent doubles in at most ~64 steps near u = 0 (down to ~1e-300 with
 #: a vanishing |p_u|, a few more); Newton's steps make it far fewer.
 _SOLVE_ITERATIONS = 100
-#: Evaluations a Bezier path keeps for repeated position arrays (see BezierPath.evaluate).
+#: Evaluations a Bezier path keeps for repeated position arrays (see BezierPath.evaluate),
+#: each of at most _RECENT_POSITIONS positions (some 2 MB).
 _RECENT = 4
+_RECENT_POSITIONS = 25_000
 #: Positions per evaluation pass of a Bezier path: its (8, n) temporaries stay in the cache.
 _CHUNK = 4096
 
@@ -334,11 +336,11 @@ class BezierPath(Path):
     def evaluate(self, s, piece=None):
         """Return p, p_s, p_ss by the chain rule through u(s) (Eq. 18).
 
-        The last _RECENT results are kept (copies handed out): a plan evaluates the same grid
-        once per IK branch it tries.
+        The last _RECENT results (of up to _RECENT_POSITIONS positions) are kept, copies
+        handed out: a plan evaluates the same grid once per IK branch it tries.
         """
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        key = (s.shape, s.tobytes())
+        key = (s.shape, s.tobytes()) if len(s) <= _RECENT_POSITIONS else None
         for seen, result in self._recent:
             if seen == key:
                 return tuple(a.copy(order='K') for a in result)
@@ -350,9 +352,10 @@ class BezierPath(Path):
                 part = slice(start, start + _CHUNK)
                 for whole, piece in zip(result, self._evaluate(s[part])):
                     whole[part] = piece
-        # One assignment: a thread evaluating meanwhile sees the old tuple or the new one.
-        self._recent = ((key, tuple(a.copy(order='K') for a in result)),) \
-            + self._recent[:_RECENT - 1]
+        if key is not None:
+            # One assignment: a thread evaluating meanwhile sees the old tuple or the new one.
+            self._recent = ((key, tuple(a.copy(order='K') for a in result)),) \
+                + self._recent[:_RECENT - 1]
         return result
 
     def _evaluate(self, s):
