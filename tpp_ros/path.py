@@ -186,6 +186,7 @@ class BezierPath(Path):
         self._curve_table = np.linalg.norm(self._accel_vec(self._u_table), axis=-1)  # |p_uu|
         # |p_uu| is linear in u: its largest value bounds |d^2 s/du^2| = |d|p_u|/du| anywhere.
         self._curve_max = float(self._curve_table.max())
+        self._jerk = np.linalg.norm(self._d2[1] - self._d2[0])     # |p_uuu|
         self._recent = ()             # ((s key, (p, p_s, p_ss)), ...), newest first
         self._hermite = self._hermite_table()
         self.length = float(self._s_table[-1])
@@ -260,9 +261,9 @@ class BezierPath(Path):
         inside its bracket. Vectorised: only the values not yet done are iterated.
         """
         shape = np.shape(s)
-        s = np.clip(np.asarray(s, dtype=float).ravel(), 0.0, self.length)
-        j = np.clip(np.searchsorted(self._s_table, s, side='right') - 1, 0,
-                    len(self._u_table) - 2)
+        s = np.minimum(np.maximum(np.asarray(s, dtype=float).ravel(), 0.0), self.length)
+        j = np.minimum(np.maximum(np.searchsorted(self._s_table, s, side='right') - 1, 0),
+                       len(self._u_table) - 2)
         u0, s0, v0 = self._u_table[j], self._s_table[j], self._v_table[j]
         u1, s1, v1 = self._u_table[j + 1], self._s_table[j + 1], self._v_table[j + 1]
         h = s1 - s0
@@ -285,7 +286,7 @@ class BezierPath(Path):
         node_v = np.where(left, v0, v1)
         h_u = u1 - u0
         curve = self._curve_table[np.where(left, j, j + 1)]
-        jerk = np.linalg.norm(self._d2[1] - self._d2[0])
+        jerk = self._jerk
         slow = node_v < curve * h_u
         flat = (node_v < jerk * h_u * h_u) & (curve < jerk * h_u)
         if (slow | flat).any():
@@ -296,7 +297,7 @@ class BezierPath(Path):
             if flat.any():
                 step[flat] = np.cbrt(6.0 * dist[flat] / jerk)
             u = np.where(slow | flat, np.where(left, node_u + step, node_u - step), u)
-        u = np.clip(u, u0, u1)
+        u = np.minimum(np.maximum(u, u0), u1)
         return self._solve(s, u, u0, s0, u1, s1).reshape(shape)
 
     def _solve(self, s, u, u0, s0, u1, s1):

@@ -57,8 +57,8 @@ class Puma3rGeometry:
         cos_psi_num = r2 + p[:, 2] ** 2 - a2 ** 2 - rho ** 2
         cos_psi = cos_psi_num / (2.0 * a2 * rho)
         self.reachable = (r2 >= 0.0) & (np.abs(cos_psi) <= 1.0)
-        self._x2_abs = np.sqrt(np.clip(r2, 0.0, None))
-        self._psi_abs = np.arccos(np.clip(cos_psi, -1.0, 1.0))
+        self._x2_abs = np.sqrt(np.maximum(r2, 0.0))
+        self._psi_abs = np.arccos(np.minimum(np.maximum(cos_psi, -1.0), 1.0))
         self._azimuth = np.arctan2(p[:, 1], p[:, 0])
         self._y = -p[:, 2]
         self._sin_psi, self._cos_psi = np.sin(self._psi_abs), np.cos(self._psi_abs)
