@@ -348,7 +348,7 @@ class BezierPath(Path):
         if len(s) <= _CHUNK:
             result = self._evaluate(s)
         else:                               # chunks whose temporaries stay in the CPU cache
-            result = tuple(np.empty((len(s), 3)) for _ in range(3))
+            result = tuple(np.empty((3, len(s))).T for _ in range(3))     # as one pass has it
             for start in range(0, len(s), _CHUNK):
                 part = slice(start, start + _CHUNK)
                 for whole, piece in zip(result, self._evaluate(s[part])):

@@ -37,7 +37,8 @@ def reduced_dynamics(robot: RobotModel, q: np.ndarray, dq: np.ndarray, ddq: np.n
     count = dqT.shape[1]
     if count <= CHUNK:
         return _single_pass(robot, fr, dqT, ddqT)
-    out = [np.empty((count, robot.dof)) for _ in range(3)]
+    # Joint-major (n, N) storage, as one pass returns it: each joint's column is contiguous.
+    out = [np.empty((robot.dof, count)).T for _ in range(3)]
     for start in range(0, count, CHUNK):
         part = slice(start, start + CHUNK)
         frames = ChainFrames(R=fr.R[..., part], o=fr.o[..., part], p=fr.p[..., part])
