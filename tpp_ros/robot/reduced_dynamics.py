@@ -111,7 +111,7 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
         slide = ~rev
         step[:, :, 0] += np.where(slide, turn, 0.0)
         step[:, :, 1] += np.where(slide, push + 2.0 * coriolis, 0.0)
-    arm = cross3(alpha, lever[:, :, None])              # set 0: omega_i x (c_i - o_(i+1))
+    arm = cross3(alpha, lever[:, :, None])                    # set 0: omega_i x (c_i - o_i+1)
     acc_c = _cumsum_links(step) + arm                         # of the centres of mass
     acc_c[:, :, 1] += cross3(omega, arm[:, :, 0])
     moment_c = _inertia_times(robot, fr, alpha)               # set 0: I_i omega_i
