@@ -36,6 +36,12 @@ _SOLVE_TOLERANCE = 4.0 * _EPS
 #: bracket of 1/128 to adjacent doubles in at most ~64 steps near u = 0 (down to ~1e-300 with
 #: a vanishing |p_u|, a few more); Newton's steps make it far fewer.
 _SOLVE_ITERATIONS = 100
+#: Evaluations a Bezier path keeps for repeated position arrays (see BezierPath.evaluate),
+#: each of at most _RECENT_POSITIONS positions (some 2 MB).
+_RECENT = 4
+_RECENT_POSITIONS = 25_000
+#: Positions per evaluation pass of a Bezier path: its (8, n) temporaries stay in the cache.
+_CHUNK = 4096
 
 
 def _check_points(points, count=None) -> np.ndarray:
@@ -146,9 +152,10 @@ class BezierPath(Path):
     """Cubic Bezier curve of Eq. 17 from four control points r0..r3, by arc length (Eq. 18).
 
     The arc length s(u) = int |p_u| du is tabulated by Gauss-Legendre quadrature. u(s) starts
-    from a cubic Hermite interpolation of that table (du/ds = 1/|p_u| at its nodes) and is
-    solved to rounding by Newton's method safeguarded by bisection on the monotone s(u),
-    inside the table interval (see :meth:`parameter`). This holds also near an end whose
+    from a quintic Hermite interpolation of that table (du/ds = 1/|p_u| and d^2u/ds^2 at its
+    nodes) and is solved to rounding by Newton's method safeguarded by bisection on the
+    monotone s(u), inside the table interval (see :meth:`parameter`); a Newton step whose
+    remaining residual is bounded below the tolerance ends it. This holds also near an end whose
     control points coincide (p0 = p1 or p2 = p3), where |p_u| vanishes and u(s) ~ sqrt(s) is
     not smooth (a plain Newton iteration there stopped up to 1e-3 away in u).
 
@@ -176,10 +183,36 @@ class BezierPath(Path):
         seg = self._integrate_speed(self._u_table[:-1], self._u_table[1:])
         self._s_table = np.concatenate(([0.0], np.cumsum(seg)))
         self._v_table = self._speed(self._u_table)
+        self._curve_table = np.linalg.norm(self._accel_vec(self._u_table), axis=-1)  # |p_uu|
+        # |p_uu| is linear in u: its largest value bounds |d^2 s/du^2| = |d|p_u|/du| anywhere.
+        self._curve_max = float(self._curve_table.max())
+        self._jerk = np.linalg.norm(self._d2[1] - self._d2[0])     # |p_uuu|
+        self._recent = ()             # ((s key, (p, p_s, p_ss)), ...), newest first
+        self._hermite = self._hermite_table()
         self.length = float(self._s_table[-1])
         if self.length < _MIN_LENGTH:
             raise TppError('degenerate_path', 'all control points coincide: the path has zero '
                            'length')
+
+    def _hermite_table(self):
+        """Per table interval, h u'(s) and h^2 u''(s) at both nodes (h: the interval in s).
+
+        u' = 1/|p_u|, u'' = -(p_u . p_uu)/|p_u|^4. Where |p_u| is small at a node (below
+        |p_uu| times the interval in u, see :meth:`parameter`) u(s) is not smooth there: the
+        slope is bounded by 3 (u1 - u0) and the second derivative dropped.
+        """
+        u, v = self._u_table, self._v_table
+        h, h_u = np.diff(self._s_table), np.diff(u)
+        safe = np.where(v > 0.0, v, 1.0)
+        bend = np.where(v > 0.0, -np.sum(self._speed_vec(u) * self._accel_vec(u), axis=-1)
+                        / safe ** 4, 0.0)
+        rows = []
+        for node in (slice(0, -1), slice(1, None)):
+            vk = v[node]
+            slope = np.minimum(np.where(vk > 0.0, h / safe[node], h_u), 3.0 * h_u)
+            smooth = vk >= self._curve_table[node] * h_u
+            rows += [slope, np.where(smooth, h * h * bend[node], 0.0)]
+        return np.array(rows)                 # m0, k0, m1, k1: (4, intervals)
 
     def point(self, u):
         """Return p(u) for parameter values u in [0, 1] (Eq. 17)."""
@@ -208,11 +241,11 @@ class BezierPath(Path):
         return np.sqrt(np.maximum(sq, 0.0))
 
     def _integrate_speed(self, u0, u1):
-        """Return int_{u0}^{u1} |p_u| du by 8-point Gauss-Legendre, elementwise."""
+        """Return int_{u0}^{u1} |p_u| du by 8-point Gauss-Legendre for 1-D arrays u0, u1."""
         half = 0.5 * (u1 - u0)
         mid = 0.5 * (u1 + u0)
-        nodes = mid[..., None] + half[..., None] * _GL_NODES
-        return half * (self._speed(nodes) @ _GL_WEIGHTS)
+        nodes = mid + half * _GL_NODES[:, None]                   # (8, N): contiguous rows
+        return half * (_GL_WEIGHTS @ self._speed(nodes))
 
     def parameter(self, s):
         """Return u(s), the inverse of the arc length, to rounding.
@@ -228,22 +261,22 @@ class BezierPath(Path):
         inside its bracket. Vectorised: only the values not yet done are iterated.
         """
         shape = np.shape(s)
-        s = np.clip(np.asarray(s, dtype=float).ravel(), 0.0, self.length)
-        j = np.clip(np.searchsorted(self._s_table, s, side='right') - 1, 0,
-                    len(self._u_table) - 2)
+        s = np.minimum(np.maximum(np.asarray(s, dtype=float).ravel(), 0.0), self.length)
+        j = np.minimum(np.maximum(np.searchsorted(self._s_table, s, side='right') - 1, 0),
+                       len(self._u_table) - 2)
         u0, s0, v0 = self._u_table[j], self._s_table[j], self._v_table[j]
         u1, s1, v1 = self._u_table[j + 1], self._s_table[j + 1], self._v_table[j + 1]
         h = s1 - s0
         t = np.divide(s - s0, h, out=np.zeros_like(s), where=h > 0)
-        # Starting value: cubic Hermite in s with slopes du/ds = 1/|p_u| (bounded where
-        # |p_u| -> 0). Away from a zero of |p_u| one Newton step then reaches rounding.
-        m0 = np.where(v0 > 0.0, h / np.where(v0 > 0.0, v0, 1.0), u1 - u0)
-        m1 = np.where(v1 > 0.0, h / np.where(v1 > 0.0, v1, 1.0), u1 - u0)
-        m0 = np.minimum(m0, 3.0 * (u1 - u0))
-        m1 = np.minimum(m1, 3.0 * (u1 - u0))
-        t2, t3 = t * t, t * t * t
-        u = ((2 * t3 - 3 * t2 + 1) * u0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * u1
-             + (t3 - t2) * m1)
+        # Starting value: quintic Hermite in s with du/ds = 1/|p_u| and d^2u/ds^2 at the
+        # nodes (see _hermite_table). Away from a zero of |p_u| one Newton step then reaches
+        # rounding.
+        m0, k0, m1, k1 = self._hermite[:, j]
+        t3 = t * t * t
+        rise = t3 * (10.0 - t * (15.0 - 6.0 * t))
+        u = ((1.0 - rise) * u0 + rise * u1 + (t - t3 * (6.0 - t * (8.0 - 3.0 * t))) * m0
+             - t3 * (4.0 - t * (7.0 - 3.0 * t)) * m1
+             + 0.5 * t * t * (1.0 - t) ** 3 * k0 + 0.5 * t3 * (1.0 - t) ** 2 * k1)
         # Near a node where |p_u| is small (or zero: coinciding control points) u(s) is not
         # smooth and the Hermite guess is poor: there start from the quadratic model
         # s - s_k = v_k d + |p_uu| d^2 / 2 about the nearer node k (d = |u - u_k|), or from
@@ -252,8 +285,8 @@ class BezierPath(Path):
         node_u = np.where(left, u0, u1)
         node_v = np.where(left, v0, v1)
         h_u = u1 - u0
-        curve = np.linalg.norm(self._accel_vec(node_u), axis=-1)
-        jerk = np.linalg.norm(self._d2[1] - self._d2[0])
+        curve = self._curve_table[np.where(left, j, j + 1)]
+        jerk = self._jerk
         slow = node_v < curve * h_u
         flat = (node_v < jerk * h_u * h_u) & (curve < jerk * h_u)
         if (slow | flat).any():
@@ -264,7 +297,7 @@ class BezierPath(Path):
             if flat.any():
                 step[flat] = np.cbrt(6.0 * dist[flat] / jerk)
             u = np.where(slow | flat, np.where(left, node_u + step, node_u - step), u)
-        u = np.clip(u, u0, u1)
+        u = np.minimum(np.maximum(u, u0), u1)
         return self._solve(s, u, u0, s0, u1, s1).reshape(shape)
 
     def _solve(self, s, u, u0, s0, u1, s1):
@@ -273,7 +306,7 @@ class BezierPath(Path):
         left = (s - s0) <= (s1 - s)
         target = np.where(left, s - s0, s1 - s)          # >= 0: distance to the nearer node
         lo, hi = u0.copy(), u1.copy()
-        active = np.arange(len(u))
+        active = slice(None)              # all values at first, then the indices not done
         for _ in range(_SOLVE_ITERATIONS):
             x, lf, tg = u[active], left[active], target[active]
             part = self._integrate_speed(np.where(lf, u0[active], x), np.where(lf, x, u1[active]))
@@ -289,44 +322,77 @@ class BezierPath(Path):
                     | (np.abs(err) <= _EPS * x * speed) | (mid <= a) | (mid >= b))
             step = x - np.divide(err, speed, out=np.full_like(err, np.inf), where=speed > 0.0)
             inside = (step > a) & (step < b)
-            u[active] = np.where(done, x, np.where(inside, step, mid))
+            # A Newton step leaves the residual |s''| dx^2 / 2 <= max |p_uu| dx^2 / 2: where
+            # that is within a quarter of the tolerance, the step is the solution as it stands.
+            dx = x - step
+            solved = inside & (0.5 * self._curve_max * dx * dx <= 0.25 * _SOLVE_TOLERANCE * tg)
+            u[active] = np.where(done, x, np.where(inside, step, mid))    # x may be a view
+            done |= solved
             lo[active], hi[active] = a, b
-            active = active[~done]
+            active = np.flatnonzero(~done) if isinstance(active, slice) else active[~done]
             if not len(active):
                 break
         return u
 
     def evaluate(self, s, piece=None):
-        """Return p, p_s, p_ss by the chain rule through u(s) (Eq. 18)."""
-        u = self.parameter(np.atleast_1d(s))
-        p = self.point(u)
-        pu = self._speed_vec(u)
-        puu = self._accel_vec(u)
-        speed = np.linalg.norm(pu, axis=-1)
+        """Return p, p_s, p_ss by the chain rule through u(s) (Eq. 18).
+
+        The last _RECENT results (of up to _RECENT_POSITIONS positions) are kept, copies
+        handed out: a plan evaluates the same grid once per IK branch it tries.
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        key = (s.shape, s.tobytes()) if len(s) <= _RECENT_POSITIONS else None
+        for seen, result in self._recent:
+            if seen == key:
+                return tuple(a.copy(order='K') for a in result)
+        if len(s) <= _CHUNK:
+            result = self._evaluate(s)
+        else:                               # chunks whose temporaries stay in the CPU cache
+            result = tuple(np.empty((3, len(s))).T for _ in range(3))     # as one pass has it
+            for start in range(0, len(s), _CHUNK):
+                part = slice(start, start + _CHUNK)
+                for whole, piece in zip(result, self._evaluate(s[part])):
+                    whole[part] = piece
+        if key is not None:
+            # One assignment: a thread evaluating meanwhile sees the old tuple or the new one.
+            self._recent = ((key, tuple(a.copy(order='K') for a in result)),) \
+                + self._recent[:_RECENT - 1]
+        return result
+
+    def _evaluate(self, s):
+        # Component-first (3, N) arrays, returned transposed: the same arithmetic as point,
+        # _speed_vec and _accel_vec, on contiguous rows.
+        u = self.parameter(s)
+        w = 1.0 - u
+        c0, c1, c2, c3 = self._c[:, :, None]
+        p = c0 + u * (c1 + u * (c2 + u * c3))
+        a, b, c = self._diff[:, :, None]
+        pu = 3.0 * (a * (w * w) + b * (2.0 * u * w) + c * (u * u))
+        speed = np.sqrt(pu[0] * pu[0] + pu[1] * pu[1] + pu[2] * pu[2])
         # Where p_u vanishes (coinciding control points at an end) the tangent is the limit
         # direction p_uu; the curvature there is irrelevant because the arm is at rest.
         tiny = speed < 1e-12 * max(self.length, 1.0)
         safe = np.where(tiny, 1.0, speed)
-        p_s = pu / safe[:, None]
+        p_s = pu / safe
         if tiny.any():
             # p_u ~ p_uu (u - u0) near the zero: the tangent is +p_uu leaving u0 = 0 and
             # -p_uu arriving at u0 = 1. Where p_uu vanishes too (three coinciding control
             # points) p_u ~ p_uuu (u - u0)^2 / 2: the tangent is +p_uuu at either end.
-            lim = np.where((u[tiny] > 0.5)[:, None], -puu[tiny], puu[tiny])
+            puu = self._accel_vec(u[tiny])
+            lim = np.where((u[tiny] > 0.5)[:, None], -puu, puu)
             norm = np.linalg.norm(lim, axis=-1, keepdims=True)
             flat = norm[:, 0] < 1e-12 * max(self.length, 1.0)
             p_uuu = self._d2[1] - self._d2[0]
             lim[flat] = p_uuu
             norm[flat] = np.linalg.norm(p_uuu)
-            p_s[tiny] = lim / norm
+            p_s[:, tiny] = (lim / norm).T
         # p_ss = (p_uu - (p_uu . p_s) p_s) / |p_u|^2 = (p_u x p_uu) x p_u / |p_u|^4.
-        uu = u[:, None]
-        w = 1.0 - uu
-        cross = (self._cross[0] * (w * w) + self._cross[1] * (uu * w)
-                 + self._cross[2] * (uu * uu))
-        p_ss = np.cross(cross, pu) / (safe ** 4)[:, None]
-        p_ss[tiny] = 0.0
-        return p, p_s, p_ss
+        x0, x1, x2 = self._cross[:, :, None]
+        n = x0 * (w * w) + x1 * (u * w) + x2 * (u * u)            # p_u x p_uu
+        p_ss = np.array((n[1] * pu[2] - n[2] * pu[1], n[2] * pu[0] - n[0] * pu[2],
+                         n[0] * pu[1] - n[1] * pu[0])) / safe ** 4
+        p_ss[:, tiny] = 0.0
+        return p.T, p_s.T, p_ss.T
 
 
 class CompositePath(Path):

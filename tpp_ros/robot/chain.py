@@ -41,33 +41,53 @@ class ChainFrames:
         return self.R[:, 2]
 
 
+#: Configurations per pass of :func:`chain_frames`: its temporaries stay in the CPU cache.
+FRAMES_CHUNK = 4096
+
+
 def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
     """Forward kinematics T_i = A_1 ... A_i (Eq. 1-2) for q of shape (N, n)."""
     q = np.atleast_2d(q)
-    qT = q.T                                                  # (n, N)
+    n, N = q.shape[1], q.shape[0]
+    R = np.empty((3, 3, n + 1, N))
+    o = np.empty((3, n + 1, N))
+    p = np.empty((3, N))
+    for start in range(0, N, FRAMES_CHUNK):
+        part = slice(start, start + FRAMES_CHUNK)
+        _fill_frames(robot, q[part].T, R[..., part], o[..., part], p[:, part])
+    return ChainFrames(R=R, o=o, p=p)
+
+
+def _fill_frames(robot: RobotModel, qT: np.ndarray, R: np.ndarray, o: np.ndarray,
+                 p: np.ndarray) -> None:
+    """Write the frames of the configurations qT (n, N) into R, o and p (see ChainFrames)."""
+    n = qT.shape[0]
     rev = robot.revolute[:, None]
     theta = np.where(rev, qT + robot.theta[:, None], robot.theta[:, None])
     d = np.where(rev, robot.d[:, None], qT + robot.d[:, None])
     ct, st = np.cos(theta), np.sin(theta)
-    n, N = qT.shape
-    R = np.empty((3, 3, n + 1, N))
-    o = np.empty((3, n + 1, N))
     R[:, :, 0] = np.eye(3)[:, :, None]
     o[:, 0] = 0.0
     for i in range(n):
         ca, sa, a = np.cos(robot.alpha[i]), np.sin(robot.alpha[i]), robot.a[i]
-        Ri = R[:, :, i]
         # Columns of A_i's rotation: x = (ct, st, 0), y = (-st ca, ct ca, sa),
-        # z = (st sa, -ct sa, ca).
+        # z = (st sa, -ct sa, ca); in the base frame through the columns of T_(i-1).
+        if i == 0:                                            # T_0 = I: A_1 itself
+            R[0, 0, 1], R[1, 0, 1], R[2, 0, 1] = ct[0], st[0], 0.0
+            R[0, 1, 1], R[1, 1, 1], R[2, 1, 1] = -st[0] * ca, ct[0] * ca, sa
+            R[0, 2, 1], R[1, 2, 1], R[2, 2, 1] = st[0] * sa, -ct[0] * sa, ca
+            o[0, 1], o[1, 1], o[2, 1] = a * ct[0], a * st[0], d[0]
+            continue
+        Ri = R[:, :, i]
         x_col = Ri[:, 0] * ct[i] + Ri[:, 1] * st[i]
+        w = Ri[:, 0] * st[i] - Ri[:, 1] * ct[i]               # the rotated -y direction
         R[:, 0, i + 1] = x_col
-        R[:, 1, i + 1] = (-Ri[:, 0] * st[i] + Ri[:, 1] * ct[i]) * ca + Ri[:, 2] * sa
-        R[:, 2, i + 1] = (Ri[:, 0] * st[i] - Ri[:, 1] * ct[i]) * sa + Ri[:, 2] * ca
+        R[:, 1, i + 1] = Ri[:, 2] * sa - w * ca
+        R[:, 2, i + 1] = w * sa + Ri[:, 2] * ca
         o[:, i + 1] = o[:, i] + a * x_col + Ri[:, 2] * d[i]
     tool = robot.tool_offset
     Rn = R[:, :, n]
-    p = o[:, n] + Rn[:, 0] * tool[0] + Rn[:, 1] * tool[1] + Rn[:, 2] * tool[2]
-    return ChainFrames(R=R, o=o, p=p)
+    p[:] = o[:, n] + Rn[:, 0] * tool[0] + Rn[:, 1] * tool[1] + Rn[:, 2] * tool[2]
 
 
 def point_jacobians(robot: RobotModel, fr: ChainFrames, points: np.ndarray,
@@ -88,54 +108,71 @@ def point_jacobians(robot: RobotModel, fr: ChainFrames, points: np.ndarray,
     return Jv, Jw
 
 
+def end_point_jacobian(robot: RobotModel, fr: ChainFrames) -> np.ndarray:
+    """Return the end point's Jacobian (3, n, N): column j is z_j x (p - o_j) or z_j (Eq. 9)."""
+    n = robot.dof
+    z = fr.z[:, :n]
+    columns = cross3(z, fr.p[:, None] - fr.o[:, :n])
+    if not robot.revolute.all():
+        columns = np.where(robot.revolute[:, None], columns, z)
+    return columns
+
+
 def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.ndarray:
     """Return J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N) (Eq. 14).
 
-    By a velocity recursion: column i of J is z_i x (p - o_i) (or z_i); its time derivative is
-    dz_i/dt x (p - o_i) + z_i x (dp/dt - do_i/dt) with dz_i/dt = omega_i x z_i.
+    Column i of J is z_i x (p - o_i) (or z_i); its time derivative times q_dot_i is
+
+        omega_(i-1) x (q_dot_i J_i) + q_dot_i z_i x V_i    (the second term revolute only)
+
+    with omega_(i-1) = sum_{j<i} q_dot_j z_j (revolute j) the angular velocity of the link
+    carrying axis i and V_i = sum_{j>=i} q_dot_j J_j the end point's velocity relative to
+    o_i beyond the rotation omega_(i-1) (dz_i/dt = omega_(i-1) x z_i; the Jacobi identity
+    folds dz_i/dt x (p - o_i) + z_i x (omega_(i-1) x (p - o_i)) into the first term).
     """
     n = robot.dof
-    z, o, p = fr.z, fr.o, fr.p
-    omega = np.zeros_like(p)          # angular velocity of the body carrying axis i
-    odot = np.zeros_like(p)           # velocity of origin i
-    cols = []
+    moved = qd * end_point_jacobian(robot, fr)                # q_dot_i J_i (3, n, N)
+    beyond = [None] * n                                       # V_i, summed from the tip
+    for i in range(n - 1, -1, -1):
+        beyond[i] = _add(None if i == n - 1 else beyond[i + 1], moved[:, i])
+    omega = None                                              # omega_(i-1) (None: zero)
+    acc = None
     for i in range(n):
-        zi = z[:, i]
-        zdot = cross3(omega, zi)
+        if omega is not None:
+            acc = _add(acc, cross3(omega, moved[:, i]))
         if robot.revolute[i]:
-            cols.append((zi, zdot, True))
-            omega_next = omega + qd[i] * zi
-            odot_next = odot + cross3(omega_next, o[:, i + 1] - o[:, i])
-        else:
-            cols.append((zi, zdot, False))
-            omega_next = omega
-            odot_next = odot + cross3(omega, o[:, i + 1] - o[:, i]) + qd[i] * zi
-        odot_i = odot
-        cols[-1] = cols[-1] + (odot_i,)
-        omega, odot = omega_next, odot_next
-    pdot = odot + cross3(omega, p - o[:, n])       # the end point rides on the last link
-    acc = 0.0
-    for i, (zi, zdot, rev, odot_i) in enumerate(cols):
-        if rev:
-            jdot = cross3(zdot, p - o[:, i]) + cross3(zi, pdot - odot_i)
-        else:
-            jdot = zdot
-        acc = acc + qd[i] * jdot
-    return acc
+            turn = qd[i] * fr.z[:, i]                         # q_dot_i z_i
+            acc = _add(acc, cross3(turn, beyond[i]))
+            omega = _add(omega, turn)
+    return np.zeros_like(fr.p) if acc is None else acc
+
+
+def _add(a, b):
+    """Return a + b, None standing for zero."""
+    return b if a is None else a if b is None else a + b
 
 
 def inverse3(J: np.ndarray):
     """Inverse and determinant of 3x3 matrices J (3, 3, N) by the adjugate."""
-    c00 = J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]
-    c01 = J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]
-    c02 = J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]
-    det = J[0, 0] * c00 + J[0, 1] * c01 + J[0, 2] * c02
-    row0 = (c00, J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2], J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1])
-    row1 = (c01, J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0], J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2])
-    row2 = (c02, J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1], J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
-    adj = np.array((row0, row1, row2))
-    safe = np.where(det != 0.0, det, 1.0)
-    return adj / safe, det
+    adj = np.empty(J.shape)
+    scratch = np.empty(J.shape[2:])
+
+    def cofactor(out, a, b, c, d):                            # out = a b - c d
+        np.multiply(a, b, out=out)
+        out -= np.multiply(c, d, out=scratch)
+
+    cofactor(adj[0, 0], J[1, 1], J[2, 2], J[1, 2], J[2, 1])
+    cofactor(adj[1, 0], J[1, 2], J[2, 0], J[1, 0], J[2, 2])
+    cofactor(adj[2, 0], J[1, 0], J[2, 1], J[1, 1], J[2, 0])
+    det = J[0, 0] * adj[0, 0] + J[0, 1] * adj[1, 0] + J[0, 2] * adj[2, 0]
+    cofactor(adj[0, 1], J[0, 2], J[2, 1], J[0, 1], J[2, 2])
+    cofactor(adj[0, 2], J[0, 1], J[1, 2], J[0, 2], J[1, 1])
+    cofactor(adj[1, 1], J[0, 0], J[2, 2], J[0, 2], J[2, 0])
+    cofactor(adj[1, 2], J[0, 2], J[1, 0], J[0, 0], J[1, 2])
+    cofactor(adj[2, 1], J[0, 1], J[2, 0], J[0, 0], J[2, 1])
+    cofactor(adj[2, 2], J[0, 0], J[1, 1], J[0, 1], J[1, 0])
+    adj /= np.where(det != 0.0, det, 1.0)
+    return adj, det
 
 
 def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -145,25 +182,43 @@ def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LinkInertia:
-    """Centres of mass (3, n, N) and inertia tensors (3, 3, n, N) of the links, base frame."""
+    """Centres of mass (3, n, N) and inertia tensors (3, 3, n, N) of the links, base frame.
+
+    ``lever`` (3, n, N) is the centre of mass seen from the link's own frame origin o_(i+1)
+    (see :func:`link_centres`).
+    """
 
     com: np.ndarray
     tensor: np.ndarray    # about the centre of mass: I_b = R I R^T
+    lever: np.ndarray
 
 
 def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
-    """Rotate each link's centre of mass and inertia tensor into the base frame."""
+    """Rotate each link's centre of mass and inertia tensor into the base frame.
+
+    I_b = R I R^T column by column: (R I)[:, c] = sum_d R[:, d] I[d, c], then
+    I_b[:, b] = sum_c (R I)[:, c] R[b, c], each step on all links and nodes at once.
+    """
+    com, lever = link_centres(robot, fr)
     R = fr.R[:, :, 1:]                                        # (3, 3, n, N)
-    com = fr.o[:, 1:] + R[:, 0] * robot.com[:, 0][None, :, None] \
-        + R[:, 1] * robot.com[:, 1][None, :, None] + R[:, 2] * robot.com[:, 2][None, :, None]
-    # I_b = R I R^T = sum_a lam_a (R e_a)(R e_a)^T over the principal axes e_a of I.
-    lam, vec = np.linalg.eigh(robot.inertia)                  # vec[i][:, a]: axis a, link frame
-    tensor = 0.0
-    for a in range(3):
-        e = (R[:, 0] * vec[:, 0, a][None, :, None] + R[:, 1] * vec[:, 1, a][None, :, None]
-             + R[:, 2] * vec[:, 2, a][None, :, None])         # (3, n, N)
-        tensor = tensor + lam[:, a][None, None, :, None] * e[:, None] * e[None, :]
-    return LinkInertia(com=com, tensor=tensor)
+    inertia = robot.inertia[:, :, :, None]                    # (n, 3, 3, 1)
+    rotated = [R[:, 0] * inertia[:, 0, c] + R[:, 1] * inertia[:, 1, c]
+               + R[:, 2] * inertia[:, 2, c] for c in range(3)]   # (R I)[:, c], (3, n, N)
+    tensor = np.empty(R.shape)
+    for b in range(3):
+        tensor[:, b] = rotated[0] * R[b, 0] + rotated[1] * R[b, 1] + rotated[2] * R[b, 2]
+    return LinkInertia(com=com, tensor=tensor, lever=lever)
+
+
+def link_centres(robot: RobotModel, fr: ChainFrames):
+    """Centres of mass c_i (3, n, N) in the base frame and c_i - o_(i+1), their levers.
+
+    The lever is the link frame's rotation times the centre of mass given in that frame.
+    """
+    R = fr.R[:, :, 1:]
+    local = robot.com.T[:, :, None]                           # (3, n, 1)
+    lever = R[:, 0] * local[0] + R[:, 1] * local[1] + R[:, 2] * local[2]
+    return fr.o[:, 1:] + lever, lever
 
 
 def _cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:
@@ -196,7 +251,7 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     origin = fr.o[:, :n, None]
     r = fr.o[:, 1:, None] - origin                            # o_i+1 - o_i
     com = links.com[:, :, None]
-    rc = com - fr.o[:, 1:, None]
+    rc = links.lever[:, :, None]
     rev = robot.revolute[None, :, None, None]
     qdd_z = qdd[None] * Z                                     # (3, n, k, N)
     if qd is not None:
