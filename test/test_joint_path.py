@@ -300,3 +300,34 @@ def test_samples_merged_on_a_refined_grid_are_the_joint_path_there():
                            atol=1e-9), name
     left, right = fine.junctions.T
     assert not np.allclose(merged.p_s[left], merged.p_s[right])      # the corner's two sides
+
+
+def test_branches_fitted_together_are_fitted_as_alone():
+    """fit_branches (a leading branch axis) gives each branch fit_branch's q and refusal.
+
+    The cases: a smooth branch 2 pi away from the limits (shifted back), one with a jump
+    (a singularity crossed), one outside joint 2's limits, and one inside them.
+    """
+    robot = puma()
+    kin = robot.kinematics
+    s = np.linspace(0.0, 1.0, 60)
+    rng = np.random.default_rng(3)
+    smooth = 0.3 * np.sin(np.outer(s, [1.0, 2.0, 3.0])) + rng.normal(0.0, 1e-3, (60, 3))
+    shifted = smooth + np.array([2.0 * np.pi, 0.0, 0.0])
+    jumping = smooth.copy()
+    jumping[30:, 1] += 1.5
+    outside = smooth.copy()
+    outside[:, 1] = 3.5 * np.sin(2.0 * np.pi * s)      # spans 7 rad: no 2 pi shift fits it
+    together = kin.fit_branches(s, np.stack([smooth, shifted, jumping, outside]))
+    for q, (q_together, problem_together) in zip([smooth, shifted, jumping, outside],
+                                                 together):
+        q_alone, problem_alone = kin.fit_branch(s, q.copy())
+        if problem_alone is None:
+            assert problem_together is None
+            np.testing.assert_array_equal(q_together, q_alone)
+        else:
+            assert problem_together.describe() == problem_alone.describe()
+            assert problem_together.kind == problem_alone.kind
+    kinds = [None if p is None else str(p.kind) for _, p in together]
+    assert kinds == [None, None, 'singular', 'joint_limit']
+    np.testing.assert_allclose(together[1][0], together[0][0], atol=1e-12)

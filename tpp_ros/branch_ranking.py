@@ -77,10 +77,13 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
     try:
         require_task(kin, dim, f'{robot.source}: ' if robot.source else '')
         task = task_of(path, s, piece)
-        for name, q in kin.candidates(task, s, 'auto'):
-            if name not in names:
-                continue
-            q, problem = kin.fit_branch(s, q)
+        solved = [(name, q) for name, q in kin.candidates(task, s, 'auto') if name in names]
+        batched = getattr(kin, 'fit_branches', None)
+        if batched is not None and solved:
+            fits = batched(s, np.stack([q for _, q in solved]))
+        else:
+            fits = [kin.fit_branch(s, q) for _, q in solved]
+        for (name, _), (q, problem) in zip(solved, fits):
             if problem is None:
                 fitted[name] = q
             else:

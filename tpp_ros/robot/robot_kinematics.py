@@ -200,6 +200,10 @@ class DHKinematics:
         """Unwrap along s, check continuity, shift by 2 pi into the limits: (q, problem)."""
         return fit_branch(self, s, q, 'every IK branch')
 
+    def fit_branches(self, s, qs):
+        """:meth:`fit_branch` for branches qs (B, N, n) at once: [(q, problem)]."""
+        return fit_branches(self, s, qs, 'every IK branch')
+
     def ik(self, name, task, q_near):
         """Return the branch ``name`` at the task samples, nearest (mod 2 pi) to q_near (N, n)."""
         if name in PUMA_BRANCHES:
@@ -280,6 +284,51 @@ def fit_branch(kin, s, q, which='this IK branch'):
                                f'{which} (here {scale(q[k, j]):.1f} {unit})', s=s[k],
                                joint=kin.joint_names[j], joint_index=j)
     return q, None
+
+
+def fit_branches(kin, s, qs, which='this IK branch') -> list:
+    """:func:`fit_branch` for B branches at once, qs (B, N, n): [(q, problem)] per branch.
+
+    The same operations on a leading branch axis, so each branch's q and refusal are those
+    fit_branch gives it alone.
+    """
+    qs = np.asarray(qs, dtype=float)
+    step = np.diff(qs, axis=1)
+    step[..., kin.revolute] = wrap(step[..., kin.revolute])
+    q = qs[:, :1] + np.concatenate((np.zeros_like(qs[:, :1]), np.cumsum(step, axis=1)),
+                                   axis=1)
+    jump = np.zeros(q.shape[:1] + (0, 0), dtype=bool)
+    if len(s) > 2:
+        step = np.abs(np.diff(q, axis=1))
+        typical = np.median(step, axis=1, keepdims=True) + 1e-9
+        jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)
+    lo, hi = kin.position_min, kin.position_max
+    wraps = kin.revolute & np.isfinite(lo) & np.isfinite(hi)
+    with np.errstate(invalid='ignore'):
+        k_lo = np.ceil((lo - q.min(axis=1)) / (2.0 * np.pi) - _LIMIT_SLACK)
+        k_hi = np.floor((hi - q.max(axis=1)) / (2.0 * np.pi) + _LIMIT_SLACK)
+    fits = k_lo <= k_hi
+    turns = np.where(fits & (k_lo >= 0), k_lo, np.where(fits & (k_hi <= 0), k_hi, 0.0))
+    q += np.where(wraps, 2.0 * np.pi * turns, 0.0)[:, None, :]
+    bad = (q < lo - _LIMIT_SLACK) | (q > hi + _LIMIT_SLACK)
+    out = []
+    for b in range(len(q)):
+        if jump[b].any():
+            k, j = np.argwhere(jump[b])[0]
+            out.append((q[b], TppError(ErrorKind.SINGULAR, 'the IK branch is discontinuous '
+                                       '(the path crosses a singularity)', s=s[k + 1],
+                                       joint=kin.joint_names[j], joint_index=j)))
+        elif bad[b].any():
+            j = int(np.argmax(bad[b].any(axis=0)))
+            k = int(np.argmax(bad[b][:, j]))
+            unit, scale = ('deg', np.degrees) if kin.revolute[j] else ('m', float)
+            out.append((q[b], TppError(ErrorKind.JOINT_LIMIT, f'joint leaves its limits '
+                                       f'[{scale(lo[j]):.1f}, {scale(hi[j]):.1f}] {unit} on '
+                                       f'{which} (here {scale(q[b, k, j]):.1f} {unit})',
+                                       s=s[k], joint=kin.joint_names[j], joint_index=j)))
+        else:
+            out.append((q[b], None))
+    return out
 
 
 class SerialKinematics:
