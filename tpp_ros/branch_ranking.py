@@ -215,7 +215,7 @@ def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:
     stacked = replace(rows, s=s, c=rows.c[nodes], b=rows.b[nodes], g=rows.g[nodes],
                       x_cap=x_cap)
     profile = time_optimal_profile(stacked, corner_nodes=stops, junction_nodes=junctions,
-                                   check_holding=False)
+                                   check_holding=False, switching_points=False)
     # Interval j of segment k is stacked interval k per_node + j; the last of each block
     # is the zero-length join to the next segment.
     dt = np.append(profile.time_law.dt, 0.0).reshape(count, per_node)[:, :-1]

@@ -414,11 +414,14 @@ def _interval_violation(poly, x, fwd_steps, bwd_steps):
 
 def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: float = 0.0,
                          corner_nodes=(), junction_nodes=(),
-                         check_holding: bool = True) -> PhasePlaneProfile:
+                         check_holding: bool = True,
+                         switching_points: bool = True) -> PhasePlaneProfile:
     """Compute the time-optimal s_dot(s) for the constraint rows (Section 6).
 
     ``check_holding=False`` leaves the holding check to the caller (the drive rows hold the
-    arm at rest with static friction, see :func:`drive_optimal_profile`).
+    arm at rest with static friction, see :func:`drive_optimal_profile`);
+    ``switching_points=False`` leaves the profile's switching points unnamed (an empty
+    tuple: the branch ranking needs only the times).
     """
     s = rows.s
     K = len(s) - 1
@@ -467,8 +470,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                               intervals=bad, excess=np.ones(len(bad)))
     u_left, u_right = end_accelerations(rows, env, halfplanes)
     law = TimeLaw.from_profile(s, env, u_left, u_right)
-    points = _classify(rows, env, X, fwd_steps[0], bwd_steps[0], poly.ds, corner_nodes,
-                       junction_nodes)
+    points = () if not switching_points else _classify(
+        rows, env, X, fwd_steps[0], bwd_steps[0], poly.ds, corner_nodes, junction_nodes)
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
                              controllable=controllable, switching_points=points)
 
