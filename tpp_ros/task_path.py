@@ -375,6 +375,7 @@ class PosePath:
         self._controls = np.stack([p.orientation.controls for p in self._pieces])
         self._coeff = np.stack([p.coefficients for p in self._pieces])
         self._rotating = np.array([p.is_reorientation for p in self._pieces])
+        self._memo = None      # (s, piece, PoseEvaluation) of the last evaluate()
         # Both sides of every junction in one evaluation: x_s arriving (piece k at its end)
         # and leaving (piece k + 1 at its start).
         joints = self._starts[1:-1]
@@ -431,16 +432,25 @@ class PosePath:
         junction where the two sides differ; by default a junction belongs to the later piece.
         """
         s = np.atleast_1d(np.asarray(s, dtype=float))
+        piece = None if piece is None else np.asarray(piece, dtype=int)
+        memo = self._memo
+        if (memo is not None and np.array_equal(memo[0], s)
+                and (memo[1] is None if piece is None else np.array_equal(memo[1], piece))):
+            return memo[2]
         if len(self._pieces) == 1:
-            return self._pieces[0].evaluate(s)
-        if piece is None:
-            idx = np.clip(np.searchsorted(self._starts, s, side='right') - 1, 0,
-                          len(self._pieces) - 1)
+            out = self._pieces[0].evaluate(s)
         else:
-            idx = np.asarray(piece, dtype=int)
-        return _evaluate(self._pieces, idx, s - self._starts[idx], self._controls[idx],
-                         self._coeff[idx], self._rotating[idx], self._lengths[idx],
-                         self.rotation_length_scale)
+            idx = piece if piece is not None else np.clip(
+                np.searchsorted(self._starts, s, side='right') - 1, 0, len(self._pieces) - 1)
+            out = _evaluate(self._pieces, idx, s - self._starts[idx], self._controls[idx],
+                            self._coeff[idx], self._rotating[idx], self._lengths[idx],
+                            self.rotation_length_scale)
+        for array in out:
+            array.flags.writeable = False
+        # The ranking of ``auto`` evaluates every IK branch's task on the same nodes: the
+        # last evaluation is kept (read-only, so that it cannot change under a caller).
+        self._memo = (s.copy(), None if piece is None else piece.copy(), out)
+        return out
 
 
 def _check_poses(poses) -> np.ndarray:

@@ -39,7 +39,7 @@ import numpy as np
 from tpp_ros.errors import TppError
 from tpp_ros.orientation import quaternion_to_matrix
 from tpp_ros.robot.serial_chain import SerialChain
-from tpp_ros.robot.serial_dynamics import serial_frames, tool_jacobian
+from tpp_ros.robot.serial_dynamics import serial_frames, tool_jacobian, tool_pose
 
 #: Convergence of :func:`pose_ik`: tool position error, m.
 POSITION_TOLERANCE = 1e-10
@@ -217,6 +217,25 @@ def pose_error(chain: SerialChain, q, p, R):
     e[:, :3] = p - fr.tool_p.T
     e[:, 3:] = rotation_log(R @ np.transpose(fr.tool_R, (2, 1, 0)))
     return e, fr
+
+
+#: |R - R(q)|_F = 2 sqrt(2) sin(angle / 2) for the rotation angle between R and R(q): the
+#: Frobenius distance at which that angle is ORIENTATION_TOLERANCE.
+_FROBENIUS_TOLERANCE = 2.0 * np.sqrt(2.0) * np.sin(0.5 * ORIENTATION_TOLERANCE)
+
+
+def meets_tolerances(chain: SerialChain, q, p, R) -> np.ndarray:
+    """Return where q (N, n) places the tool at p (N, 3), R (N, 3, 3) within the tolerances.
+
+    As the test of :func:`pose_ik` (POSITION_TOLERANCE, ORIENTATION_TOLERANCE), from the tool
+    frame alone; the rotation angle between R and R(q) is compared through the Frobenius
+    distance of the matrices, which it fixes, rather than through the matrix logarithm.
+    """
+    p_q, R_q = tool_pose(chain, q)
+    position = p - p_q
+    rotation = (R - R_q).reshape(len(p), 9)
+    return ((np.einsum('ni,ni->n', position, position) < POSITION_TOLERANCE ** 2)
+            & (np.einsum('ni,ni->n', rotation, rotation) < _FROBENIUS_TOLERANCE ** 2))
 
 
 def _met(e, position_tol, orientation_tol):
@@ -442,66 +461,183 @@ def _spherical(geo, RH, pH, signs):
     return q, np.minimum(np.minimum(m3, m12), m45)
 
 
-def _ur(geo, RH, pH, signs):
+# Vectors of the UR closed form are stored component first, (3, k, N) for k sign sets on N
+# poses, constants as (3, 1, 1), so that each step is a few whole-array operations.
+
+def _vec(x):
+    """Return a constant vector (3,) as (3, 1, 1), to broadcast against (3, k, N)."""
+    return np.asarray(x, dtype=float)[:, None, None]
+
+
+def _dot3(a, b):
+    """Dot products of component-first vectors (3, ...), broadcasting."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _times(R, x):
+    """R x for rotations R (3, 3, N) and vectors x (3, ...) component first."""
+    return R[:, 0] * x[0] + R[:, 1] * x[1] + R[:, 2] * x[2]
+
+
+def _times_transposed(R, x):
+    """R^T x for rotations R (3, 3, N) and vectors x (3, ...) component first."""
+    return R[0] * x[0] + R[1] * x[1] + R[2] * x[2]
+
+
+class _Axis:
+    """A constant unit axis w through the origin, acting on component-first vectors."""
+
+    def __init__(self, w):
+        self.w = np.asarray(w, dtype=float)
+        self.column = _vec(self.w)
+        #: W with W x = w x x.
+        self.skew = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+    def along(self, x):
+        """Return w . x for vectors x (3, ...)."""
+        return (self.w @ x.reshape(3, -1)).reshape(x.shape[1:])
+
+    def cross(self, x):
+        """Return w x x for vectors x (3, ...)."""
+        return (self.skew @ x.reshape(3, -1)).reshape(x.shape)
+
+    def turn(self, c, s, x):
+        """Rodrigues: x (3, ...) rotated about w by the angle of cosine c and sine s."""
+        return x * c + self.cross(x) * s + self.column * (self.along(x) * (1.0 - c))
+
+    def angle(self, u, v):
+        """Angle (subproblem 1) of the rotation about w taking u toward v (3, ...)."""
+        uw, vw = self.along(u), self.along(v)
+        # w . (u x v) = -u . (w x v); the components along w do not change it.
+        return np.arctan2(-_dot3(u, self.cross(v)), _dot3(u, v) - uw * vw)
+
+
+@dataclass(frozen=True)
+class _URConstants:
+    """What the UR closed form needs of the geometry at q = 0, computed once per chain."""
+
+    axes: tuple            # _Axis of joints 1-6
+    r: tuple               # points on the axes, (3, 1, 1) each
+    sgn: np.ndarray        # w_j . w_2: +-1 for the parallel joints 2-4
+    centre: np.ndarray     # (3, 1) axes 5/6 intersection at q = 0
+    w1_w2: float           # w1 . w2
+    w1_x_w2: np.ndarray    # (3, 1) w1 x w2
+    c_w2: float            # w2 . (centre - r1)
+    w5_w2: float
+    w5_w6: float
+    A5: float              # joint 5's cosine equation: A5 cos q5 + B5 sin q5 = ...
+    B5: float
+    x: np.ndarray          # (3, 1, 1) a unit vector perpendicular to w2
+    wrist_arm: np.ndarray  # (3, 1, 1) centre - r4
+    elbow_arm: np.ndarray  # (3, 1, 1) r4 - r3
+    nu2_nv2_dz2: float     # subproblem 3 about axis 3 (module text), constant parts
+    two_nu_nv: float
+    t0: float
+
+
+def _ur_constants(geo) -> _URConstants:
+    cached = geo.__dict__.get('_ur_constants')
+    if cached is not None:
+        return cached
     w, r = geo.w, geo.r
+    # Subproblem 3 about axis 3 (through r3): r4 turned to the distance |w4 - r2| of r2.
+    u3, v3 = r[3] - r[2], r[1] - r[2]
+    dz = w[2] @ (r[3] - r[1])
+    u3 = u3 - (u3 @ w[2]) * w[2]
+    v3 = v3 - (v3 @ w[2]) * w[2]
+    nu, nv = np.linalg.norm(u3), np.linalg.norm(v3)
+    w5n, w56 = float(w[4] @ w[1]), float(w[4] @ w[5])
+    out = _URConstants(
+        axes=tuple(_Axis(a) for a in w), r=tuple(_vec(a) for a in r), sgn=w @ w[1],
+        centre=geo.centre[:, None], w1_w2=float(w[0] @ w[1]),
+        w1_x_w2=np.cross(w[0], w[1])[:, None], c_w2=float(w[1] @ (geo.centre - r[0])),
+        w5_w2=w5n, w5_w6=w56, A5=float(w[1] @ w[5]) - w5n * w56,
+        B5=float(w[1] @ np.cross(w[4], w[5])), x=_vec(_perp(w[1])),
+        wrist_arm=_vec(geo.centre - r[3]), elbow_arm=_vec(r[3] - r[2]),
+        nu2_nv2_dz2=nu ** 2 + nv ** 2 + dz ** 2, two_nu_nv=max(2.0 * nu * nv, 1e-300),
+        t0=float(np.arctan2(w[2] @ np.cross(u3, v3), u3 @ v3)))
+    object.__setattr__(geo, '_ur_constants', out)          # derived data, not a field
+    return out
+
+
+def _ur(geo, RH, pH, signs):
+    """Solve the UR closed form for k sign sets at N poses, component first.
+
+    ``RH`` (3, 3, N) and ``pH`` (3, N) are the tool pose relative to its pose at q = 0,
+    ``signs`` the (shoulder, elbow, wrist) root signs, 3 arrays (k, 1). Returns q (6, k, N)
+    and the margin (k, N). Joint 1 from the plane of the parallel axes
+    2-4 through the wrist point (a cosine equation), joint 5 from the tool z axis, joint 6 and
+    the sum of joints 2-4 from the remaining rotation (subproblem 1), joint 3 from the
+    distance of axes 2 and 4 (subproblem 3) and joint 2 from the elbow position.
+    """
+    k = _ur_constants(geo)
+    a1, a2, a3, _, a5, a6 = k.axes
+    n = a2.column
     shoulder, elbow, wrist = signs
-    n = w[1]
-    sgn = np.array([n @ w[j] for j in range(6)])                     # +-1 for joints 2-4
-    c56 = geo.centre
-    wt = _mv(RH, c56) + pH
-    v = wt - r[0]
-    w1n = w[0] @ n
-    A = _dot(v, n) - w1n * _dot(v, w[0])
-    B = _dot(v, np.cross(w[0], n))
-    C = n @ (c56 - r[0]) - w1n * _dot(v, w[0])
-    q1, m1 = _cosine_equation(A, B, C, shoulder)
-    R1 = _rot(w[0], q1)
-    z6t = _mv(RH, w[5])
-    L = _dot(_mv(R1, n), z6t)
-    w5n, w56 = w[4] @ n, w[4] @ w[5]
-    A5 = n @ w[5] - w5n * w56
-    B5 = n @ np.cross(w[4], w[5])
-    q5, m5 = _cosine_equation(np.full_like(L, A5), np.full_like(L, B5), L - w5n * w56, wrist)
-    M = np.swapaxes(R1, 1, 2) @ RH                                    # R234 R5 R6
-    R5 = _rot(w[4], q5)
-    q6 = _sp1(w[5], 0.0, _mv(np.swapaxes(M, 1, 2), n), _mv(np.swapaxes(R5, 1, 2), n))
-    K = M @ np.swapaxes(R5 @ _rot(w[5], q6), 1, 2)                    # Rot(n, theta)
-    x = _perp(n)
-    theta = _sp1(n, 0.0, np.broadcast_to(x, wt.shape), _mv(K, x))
-    w1p = r[0] + _mv(np.swapaxes(R1, 1, 2), v)                       # G1^-1 wt
-    w4 = w1p - _mv(K, c56 - r[3])
-    t0, half, m3 = _sp3(w[2], r[2], r[3], r[1], np.linalg.norm(w4 - r[1], axis=1))
-    q3 = t0 + elbow * half
-    p4 = r[2] + _mv(_rot(w[2], q3), r[3] - r[2])
-    q2 = _sp1(w[1], r[1], p4, w4)
-    q4 = sgn[3] * (theta - sgn[1] * q2 - sgn[2] * q3)
-    q = np.stack([q1, q2, q3, q4, q5, q6], axis=1)
-    return q, np.minimum(np.minimum(m1, m5), m3)
+    wt = _times(RH, k.centre) + pH                                     # wrist point (3, N)
+    v = wt - k.r[0][:, 0]
+    v_w1 = _dot3(v, a1.column[:, 0])
+    q1, m1 = _cosine_equation(_dot3(v, n[:, 0]) - k.w1_w2 * v_w1, _dot3(v, k.w1_x_w2),
+                              k.c_w2 - k.w1_w2 * v_w1, shoulder)       # (k, N)
+    c1, s1 = np.cos(q1), np.sin(q1)
+    R1n = a1.turn(c1, s1, n)                                           # R1 w2
+    L = _dot3(R1n, _times(RH, a6.column[:, 0])[:, None])
+    q5, m5 = _cosine_equation(k.A5, k.B5, L - k.w5_w2 * k.w5_w6, wrist)
+    c5, s5 = np.cos(q5), np.sin(q5)
+    # M = R1^T RH = R234 R5 R6: joint 6 takes M^T w2 to R5^T w2 about axis 6.
+    q6 = a6.angle(_times_transposed(RH[:, :, None], R1n), a5.turn(c5, -s5, n))
+    c6, s6 = np.cos(q6), np.sin(q6)
+
+    def R234(x):
+        """M R6^T R5^T x: the rotation about w2 by the sum of joints 2-4, applied to x."""
+        y = a6.turn(c6, -s6, a5.turn(c5, -s5, x))
+        return a1.turn(c1, -s1, _times(RH[:, :, None], y))
+
+    theta = a2.angle(k.x, R234(k.x))
+    w4 = k.r[0] + a1.turn(c1, -s1, v[:, None]) - R234(k.wrist_arm)  # G1^-1 wt - R234 (c - r4)
+    gap = w4 - k.r[1]
+    cos3 = (k.nu2_nv2_dz2 - _dot3(gap, gap)) / k.two_nu_nv
+    q3 = k.t0 + elbow * np.arccos(np.clip(cos3, -1.0, 1.0))
+    m3 = 1.0 - np.abs(cos3)
+    p4 = k.r[2] + a3.turn(np.cos(q3), np.sin(q3), k.elbow_arm)
+    q2 = a2.angle(p4 - k.r[1], gap)
+    q4 = k.sgn[3] * (theta - k.sgn[1] * q2 - k.sgn[2] * q3)
+    return np.array([q1, q2, q3, q4, q5, q6]), np.minimum(np.minimum(m1, m5), m3)
+
+
+def _solve_closed_form(geo, p, R, names):
+    """Return q (k, N, 6) (NaN-free, wrapped) and the margin (k, N) of ``names`` at once."""
+    table = UR_BRANCHES if geo.kind == 'ur' else SPHERICAL_BRANCHES
+    signs = np.array([table[name] for name in names], dtype=float)    # (k, 3)
+    k, N = len(names), len(p)
+    RH = R @ geo.R0.T
+    pH = p - _mv(RH, geo.p0)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        if geo.kind == 'ur':
+            q, margin = _ur(geo, np.transpose(RH, (1, 2, 0)), pH.T,
+                            tuple(signs[:, i, None] for i in range(3)))
+            q = np.ascontiguousarray(np.moveaxis(q, 0, -1))
+        else:
+            rows = np.repeat(signs, N, axis=0)
+            q, margin = _spherical(geo, np.tile(RH, (k, 1, 1)), np.tile(pH, (k, 1)),
+                                   (rows[:, 0], rows[:, 1], rows[:, 2]))
+            q, margin = q.reshape(k, N, 6), margin.reshape(k, N)
+    return _wrap(np.nan_to_num(q)), margin
 
 
 def closed_form_unpolished(chain: SerialChain, p, R, names) -> dict:
     """Return ``{name: BranchSolution}`` of several branches in one batched pass, no polish.
 
-    The branches' poses are stacked (the sign choices become arrays), so the cost is that of
-    one branch on len(names) times the points: for ordering branches on a subsample.
-    ``valid`` is where the roots are real.
+    The branches' sign choices are a batch axis, so the cost is that of one branch on
+    len(names) times the points: for ordering branches on a subsample, say. ``valid`` is
+    where the roots are real.
     """
     geo = _geometry(chain)
     if geo is None:
         raise TppError('robot_model', f'{chain.name or "the chain"} has no closed-form IK')
     p, R = _check_targets(p, R)
-    RH = R @ geo.R0.T
-    pH = p - _mv(RH, geo.p0)
-    table = UR_BRANCHES if geo.kind == 'ur' else SPHERICAL_BRANCHES
-    solve = _ur if geo.kind == 'ur' else _spherical
-    k, N = len(names), len(p)
-    signs = np.repeat(np.array([table[name] for name in names], dtype=float), N, axis=0)
-    with np.errstate(invalid='ignore', divide='ignore'):
-        q, margin = solve(geo, np.tile(RH, (k, 1, 1)), np.tile(pH, (k, 1)),
-                          (signs[:, 0], signs[:, 1], signs[:, 2]))
-    q = _wrap(np.nan_to_num(q))
-    return {name: BranchSolution(q=q[i * N:(i + 1) * N], valid=margin[i * N:(i + 1) * N] >= 0.0,
-                                 margin=margin[i * N:(i + 1) * N])
+    q, margin = _solve_closed_form(geo, p, R, names)
+    return {name: BranchSolution(q=q[i], valid=margin[i] >= 0.0, margin=margin[i])
             for i, name in enumerate(names)}
 
 
@@ -518,18 +654,16 @@ def closed_form_branches(chain: SerialChain, p, R, names=None, polish: int = 2) 
         raise TppError('robot_model', f'{chain.name or "the chain"} has no closed-form IK '
                        '(needs a UR-type or a spherical-wrist geometry): use the numeric IK')
     p, R = _check_targets(p, R)
-    RH = R @ geo.R0.T
-    pH = p - _mv(RH, geo.p0)
     table = UR_BRANCHES if geo.kind == 'ur' else SPHERICAL_BRANCHES
-    solve = _ur if geo.kind == 'ur' else _spherical
-    out = {}
-    for name in (table if names is None else names):
+    names = list(table if names is None else names)
+    for name in names:
         if name not in table:
             raise TppError('invalid_input', f'unknown IK branch {name!r}; choose one of '
                            f'{list(table)}')
-        with np.errstate(invalid='ignore', divide='ignore'):
-            q, margin = solve(geo, RH, pH, table[name])
-        q = _wrap(np.nan_to_num(q))
+    solutions, margins = _solve_closed_form(geo, p, R, names)
+    out = {}
+    for name, q, margin in zip(names, solutions, margins):
+        q = q.copy()
         real = margin >= 0.0
         valid = real.copy()
         if real.any() and polish > 0:

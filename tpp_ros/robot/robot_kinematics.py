@@ -280,6 +280,11 @@ def fit_branch(kin, s, q, which='this IK branch'):
     return q, None
 
 
+#: On at most this many nodes every closed-form branch is solved at once (see
+#: ``SerialKinematics._unpolished``): 8 branches there cost about twice one.
+ALL_BRANCHES_BELOW = 256
+
+
 class SerialKinematics:
     """The generic serial chain (URDF, or a DH model through chain_from_robot_model)."""
 
@@ -292,6 +297,7 @@ class SerialKinematics:
         self.revolute = chain.revolute
         self.position_min = chain.position_min
         self.position_max = chain.position_max
+        self._memo = None         # (p, R, {name: unpolished BranchSolution}) of the last task
 
     def task_dims(self):
         """Task dimensions this chain can follow: (3,) for 3 joints, (6,) for 6."""
@@ -313,8 +319,7 @@ class SerialKinematics:
 
     def tool_pose(self, q):
         """Tool position (N, 3) and rotation (N, 3, 3)."""
-        fr = serial_frames(self.chain, q)
-        return fr.tool_p.T, np.transpose(fr.tool_R, (2, 0, 1))
+        return pose_ik.tool_pose(self.chain, q)
 
     def tool_position(self, fr):
         """Tool position (N, 3) of the frames."""
@@ -331,16 +336,20 @@ class SerialKinematics:
         return bias if dim == 6 else bias[:3]
 
     def inverse(self, J):
-        """Return J^-1 (d, d, N) of J (d, d, N), batched."""
+        """Return J^-1 of J (d, d, N) for :meth:`apply`: (3, 3, N) for d = 3.
+
+        For d = 6 the Jacobians themselves, batch first (N, 6, 6): :meth:`apply` solves with
+        them, cheaper than the inverse and two products.
+        """
         if J.shape[0] == 3:
             return inverse3(J)[0]
-        return np.transpose(np.linalg.inv(np.transpose(J, (2, 0, 1))), (1, 2, 0))
+        return np.transpose(J, (2, 0, 1))
 
     def apply(self, inv, v):
-        """Return inv @ v for v (d, N)."""
+        """Return J^-1 v for v (d, N), ``inv`` from :meth:`inverse`."""
         if v.shape[0] == 3:
             return matvec3(inv, v)
-        return np.einsum('ijn,jn->in', inv, v)
+        return np.linalg.solve(inv, v.T[..., None])[..., 0].T
 
     def smallest_singular_value(self, J):
         """Smallest singular value (N,) of the task Jacobians."""
@@ -391,11 +400,21 @@ class SerialKinematics:
         """Closed-form branches, shortest travel first (ordered on a coarse subsample).
 
         Only branches with a solution at every coarse node are kept; each branch's full
-        solution is computed when it is tried (a generator), like the DH branches.
+        solution is computed when it is tried (a generator), like the DH branches. One
+        branch, or a few nodes, are solved on every node at once (the coarse subsample is
+        then a part of it).
         """
         chain = self.chain
         every = coarse_nodes(len(s))
-        coarse = pose_ik.closed_form_unpolished(chain, task.p[every], task.R[every], names)
+        whole = None
+        if len(names) == 1 or len(s) <= ALL_BRANCHES_BELOW:
+            whole = self._unpolished(task, names)
+            coarse = {name: whole[name]._replace(q=whole[name].q[every],
+                                                 valid=whole[name].valid[every])
+                      for name in names}
+        else:
+            coarse = pose_ik.closed_form_unpolished(chain, task.p[every], task.R[every],
+                                                    names)
         keep = [name for name in names if coarse[name].valid.all()]
         if not keep:
             worst = max(names, key=lambda name: int(np.argmin(coarse[name].valid)))
@@ -403,11 +422,33 @@ class SerialKinematics:
             raise TppError(ErrorKind.UNREACHABLE, 'no IK branch of the arm reaches the pose '
                            f'at {task.p[k].round(4).tolist()}', s=float(s[k]))
         keep.sort(key=lambda name: travel(coarse[name].q))
-        return self._solve_branches(task, s, keep)
+        return self._solve_branches(task, s, keep, whole)
 
-    def _solve_branches(self, task, s, names):
+    def _unpolished(self, task, names):
+        """Unpolished closed-form solutions of ``names`` on every node of ``task``.
+
+        The ranking of ``auto`` builds every branch on the same nodes one after the other:
+        the last task's solutions are kept, and on at most ALL_BRANCHES_BELOW nodes every
+        branch is solved in the first call (there the cost is mostly per call, not per
+        node).
+        """
+        memo = self._memo
+        if not (memo is not None and np.array_equal(memo[0], task.p)
+                and np.array_equal(memo[1], task.R)):
+            memo = (task.p, task.R, {})
+        solved = memo[2]
+        missing = [name for name in names if name not in solved]
+        if missing:
+            if len(task.p) <= ALL_BRANCHES_BELOW:
+                missing = [name for name in self.branch_names(6) if name not in solved]
+            solved.update(pose_ik.closed_form_unpolished(self.chain, task.p, task.R, missing))
+        self._memo = memo
+        return solved
+
+    def _solve_branches(self, task, s, names, whole=None):
         for name in names:
-            sol = closed_form(self.chain, task.p, task.R, name)
+            sol = closed_form(self.chain, task.p, task.R, name,
+                              None if whole is None else whole[name])
             if not sol.valid.all():
                 k = int(np.argmin(sol.valid))
                 yield name, _Unreachable(TppError(
@@ -438,21 +479,19 @@ class SerialKinematics:
         return pose_ik.pose_ik(chain, task.p, task.R, q_near, max_step=0.05).q
 
 
-def closed_form(chain, p, R, name):
+def closed_form(chain, p, R, name, unpolished=None):
     """One closed-form branch at the poses, checked (and polished only where needed).
 
     As ``pose_ik.closed_form_branches(..., polish=2)``, cheaper: the closed form is exact to
     rounding for an exact UR / spherical-wrist geometry, so one forward kinematics pass checks
     it against the tolerances of pose_ik and only the points that miss them get the numeric
-    polish.
+    polish. ``unpolished``: the branch's closed form at the poses, if already solved.
     """
-    sol = pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
+    sol = unpolished if unpolished is not None else \
+        pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
     q, valid = sol.q, sol.valid.copy()
     if valid.any():
-        e, _ = pose_ik.pose_error(chain, q, p, R)
-        met = (np.linalg.norm(e[:, :3], axis=1) < pose_ik.POSITION_TOLERANCE) & \
-            (np.linalg.norm(e[:, 3:], axis=1) < pose_ik.ORIENTATION_TOLERANCE)
-        miss = valid & ~met
+        miss = valid & ~pose_ik.meets_tolerances(chain, q, p, R)
         if miss.any():
             fix = pose_ik.pose_ik(chain, p[miss], R[miss], q[miss], iterations=2, max_step=0.05)
             q = q.copy()

@@ -113,8 +113,8 @@ class SerialFrames:
         return self.R[:, 2]
 
 
-def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
-    """Forward kinematics of all joint frames and the tool for q of shape (N, n), rad or m."""
+def _joint_frames(chain: SerialChain, q: np.ndarray):
+    """Aligned joint frames R (3, 3, n, N), origins p (3, n, N) and the tool's (R, p)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     k = _aligned(chain)
     qT = q.T
@@ -145,6 +145,14 @@ def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
     tool_R = (F[:, 0, None] * Ct[0][None, :, None] + F[:, 1, None] * Ct[1][None, :, None]
               + F[:, 2, None] * Ct[2][None, :, None])
     tool_p = p[:, n - 1] + F[:, 0] * pt[0] + F[:, 1] * pt[1] + F[:, 2] * pt[2]
+    return R, p, tool_R, tool_p
+
+
+def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
+    """Forward kinematics of all joint frames and the tool for q of shape (N, n), rad or m."""
+    k = _aligned(chain)
+    R, p, tool_R, tool_p = _joint_frames(chain, q)
+    n, N = p.shape[1:]
     com = (p + R[:, 0] * k.com[:, 0][None, :, None] + R[:, 1] * k.com[:, 1][None, :, None]
            + R[:, 2] * k.com[:, 2][None, :, None])
     principal = np.empty((3, 3, n, N))
@@ -158,8 +166,8 @@ def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
 
 def tool_pose(chain: SerialChain, q: np.ndarray):
     """Return the tip link's position (N, 3), m, and rotation (N, 3, 3) for q (N, n)."""
-    fr = serial_frames(chain, q)
-    return fr.tool_p.T, np.transpose(fr.tool_R, (2, 0, 1))
+    _, _, tool_R, tool_p = _joint_frames(chain, q)
+    return tool_p.T, np.transpose(tool_R, (2, 0, 1))
 
 
 def tool_jacobian(chain: SerialChain, fr: SerialFrames) -> np.ndarray:
