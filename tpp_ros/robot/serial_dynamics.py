@@ -307,17 +307,72 @@ def serial_reduced_dynamics(chain: SerialChain, q: np.ndarray, dq: np.ndarray,
                             ddq: np.ndarray, fr: SerialFrames | None = None):
     """Return m, b, g of Eq. 21 (each (N, n)) for q, q' = dq/ds, q'' = d^2q/ds^2 (N, n).
 
-    ``m = M q'`` (armature included), ``b = M q'' + q'^T C q'``, ``g = G(q)``: one pass at rest
-    over two sets ((q_ddot = q', no gravity) and (0, gravity)) and one with velocities.
+    ``m = M q'`` (armature included), ``b = M q'' + q'^T C q'``, ``g = G(q)``: the torques of
+    three motion sets, (q_dot, q_ddot, gravity) = (0, q', no), (q', q'', no) and (0, 0,
+    yes), in one Newton-Euler pass (:func:`_reduced_newton_euler`; chains with a prismatic
+    joint take the general passes of :func:`serial_newton_euler`).
     """
     fr = serial_frames(chain, q) if fr is None else fr
     dqT, ddqT = np.asarray(dq, dtype=float).T, np.asarray(ddq, dtype=float).T
+    if chain.revolute.all():
+        tau = _reduced_newton_euler(chain, fr, dqT, ddqT)
+        return tau[:, 0].T, tau[:, 1].T, tau[:, 2].T
     rest_acc = np.stack((dqT, np.zeros_like(dqT)), axis=1)    # (n, 2, N)
     base = np.zeros((3, 2, 1))
     base[:, 1, 0] = -chain.gravity
     rest = serial_newton_euler(chain, fr, None, rest_acc, base)
     b = serial_newton_euler(chain, fr, dqT[:, None], ddqT[:, None], np.zeros((3, 1, 1)))
     return rest[:, 0].T, b[:, 0].T, rest[:, 1].T
+
+
+def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
+                          ddq: np.ndarray) -> np.ndarray:
+    """Torques (n, 3, N) of the sets m, b, g of :func:`serial_reduced_dynamics`, all revolute.
+
+    The recursion of :func:`serial_newton_euler`, shared where the sets share terms: with
+    ``w_j = q'_j z_j`` and ``omega_j = sum_{i <= j} w_i``, set m (q_ddot = q', at rest) has
+    the angular acceleration omega itself and the joint-origin steps ``omega_{j-1} x r_j``
+    (r_j = p_j - p_{j-1}); set b adds the velocity terms to the same steps; set g is the
+    weight alone (every body accelerates by -gravity, no rotation). The backward (force)
+    recursion runs on the three sets at once. ``dq``, ``ddq`` (n, N).
+    """
+    Z, p = fr.z, fr.p                                          # (3, n, N)
+    r = p.copy()
+    r[:, 1:] -= p[:, :-1]                                      # p_j - p_{j-1}; p_{-1} = 0
+    spin = dq[None] * Z
+    omega = _cumsum(spin)
+    omega_prev = omega - spin
+    turn = ddq[None] * Z + cross3(omega_prev, spin)            # set b: q''_j z_j + coriolis
+    alpha = _cumsum(turn)
+    lever = cross3(omega_prev, r)
+    acc_m = _cumsum(lever)                                     # joint origins, set m
+    acc_b = _cumsum(cross3(alpha - turn, r) + cross3(omega_prev, lever))
+    rc = fr.com - p
+    whirl = cross3(omega, rc)
+    inertia_times = fr.inertia_times
+    I_omega = inertia_times(omega[:, :, None])[:, :, 0]
+    mass = chain.mass[None, :, None]
+    n, N = dq.shape
+    force = np.empty((3, n, 3, N))                             # sets m, b, g
+    np.multiply(mass, acc_m + whirl, out=force[:, :, 0])
+    np.multiply(mass, acc_b + cross3(alpha, rc) + cross3(omega, whirl), out=force[:, :, 1])
+    force[:, :, 2] = -(chain.mass[:, None] * chain.gravity).T[:, :, None]
+    # Moments about the base origin: com x force plus the moments about the centres of mass
+    # (set g has none).
+    moment = cross3(fr.com[:, :, None], force)
+    moment[:, :, 0] += I_omega
+    moment[:, :, 1] += inertia_times(alpha[:, :, None])[:, :, 0] + cross3(omega, I_omega)
+    moment = _cumsum(moment, reverse=True)
+    f = _cumsum(force, reverse=True)
+    # tau_j = z_j . (moment_j - p_j x f_j), and z . (p x f) = f . (z x p).
+    Zk = Z[:, :, None]
+    zp = cross3(Z, p)[:, :, None]
+    tau = (moment[0] * Zk[0] + moment[1] * Zk[1] + moment[2] * Zk[2]
+           - (f[0] * zp[0] + f[1] * zp[1] + f[2] * zp[2]))
+    armature = chain.armature[:, None]
+    tau[:, 0] += armature * dq
+    tau[:, 1] += armature * ddq
+    return tau
 
 
 def serial_mass_matrix(chain: SerialChain, q: np.ndarray) -> np.ndarray:
