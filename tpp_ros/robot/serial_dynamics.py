@@ -128,9 +128,8 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
             base = np.broadcast_to(t[:, None], (3, N))
         else:
             F = R[:, :, j - 1]
-            G = (F[:, 0, None] * C[0][None, :, None] + F[:, 1, None] * C[1][None, :, None]
-                 + F[:, 2, None] * C[2][None, :, None])
-            base = p[:, j - 1] + F[:, 0] * t[0] + F[:, 1] * t[1] + F[:, 2] * t[2]
+            G = np.einsum('icN,cb->ibN', F, C)                 # F C
+            base = p[:, j - 1] + np.einsum('icN,c->iN', F, t)   # + F t
         if chain.revolute[j]:
             c, s = np.cos(qT[j]), np.sin(qT[j])
             R[:, 0, j] = G[:, 0] * c + G[:, 1] * s
@@ -141,10 +140,8 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
             R[:, :, j] = G
             p[:, j] = base + G[:, 2] * qT[j]
     F = R[:, :, n - 1]
-    Ct, pt = k.tool_R, k.tool_p
-    tool_R = (F[:, 0, None] * Ct[0][None, :, None] + F[:, 1, None] * Ct[1][None, :, None]
-              + F[:, 2, None] * Ct[2][None, :, None])
-    tool_p = p[:, n - 1] + F[:, 0] * pt[0] + F[:, 1] * pt[1] + F[:, 2] * pt[2]
+    tool_R = np.einsum('icN,cb->ibN', F, k.tool_R)
+    tool_p = p[:, n - 1] + np.einsum('icN,c->iN', F, k.tool_p)
     return R, p, tool_R, tool_p
 
 
@@ -152,14 +149,9 @@ def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
     """Forward kinematics of all joint frames and the tool for q of shape (N, n), rad or m."""
     k = _aligned(chain)
     R, p, tool_R, tool_p = _joint_frames(chain, q)
-    n, N = p.shape[1:]
-    com = (p + R[:, 0] * k.com[:, 0][None, :, None] + R[:, 1] * k.com[:, 1][None, :, None]
-           + R[:, 2] * k.com[:, 2][None, :, None])
-    principal = np.empty((3, 3, n, N))
-    for a in range(3):                 # R I R^T = sum_a lam_a (R e_a)(R e_a)^T
-        principal[a] = (R[:, 0] * k.axes[:, 0, a][None, :, None]
-                        + R[:, 1] * k.axes[:, 1, a][None, :, None]
-                        + R[:, 2] * k.axes[:, 2, a][None, :, None])
+    com = p + np.einsum('icjN,jc->ijN', R, k.com)
+    # R I R^T = sum_a lam_a (R e_a)(R e_a)^T: the principal axes e_a in the base frame.
+    principal = np.einsum('icjN,jca->aijN', R, k.axes)
     return SerialFrames(R=R, p=p, tool_R=tool_R, tool_p=tool_p, com=com, principal=principal,
                         moments=k.eig)
 
