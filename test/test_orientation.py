@@ -432,3 +432,21 @@ def test_parse_poses_bounds_the_text():
     with pytest.raises(TppError) as exc:
         parse_poses(' ' * 10 ** 6)
     assert exc.value.kind == 'invalid_input' and 'characters' in exc.value.reason
+
+
+def test_pose_path_keeps_its_last_evaluation_read_only_and_only_for_the_same_nodes():
+    poses = np.array([[0.4, 0.1, 0.3, 0, 0, 0, 1], [0.5, 0.2, 0.35, 0.1, 0, 0, 1],
+                      [0.6, 0.1, 0.4, 0.1, 0.2, 0, 1], [0.7, 0.0, 0.3, 0, 0.3, 0.1, 1]])
+    path = pose_path_from_poses(poses)
+    s = np.linspace(0.0, path.length, 50)
+    first = path.evaluate(s)
+    assert path.evaluate(s.copy()) is first
+    assert not any(array.flags.writeable for array in first)
+    s[7] += 1e-3                                     # the caller's array changes in place
+    again = path.evaluate(s)
+    other = pose_path_from_poses(poses).evaluate(s)
+    assert again is not first
+    for ours, theirs in zip(again, other):
+        np.testing.assert_array_equal(ours, theirs)
+    piece = np.zeros(len(s), dtype=int)
+    assert path.evaluate(s, piece) is not again      # another piece assignment, evaluated anew

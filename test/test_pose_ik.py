@@ -129,6 +129,33 @@ def test_closed_form_branches_reproduce_random_poses(robot):
     assert (gap[regular][:, off] > 1e-3).all()
 
 
+def test_tolerance_check_of_the_closed_form_is_the_pose_error_test(robot):
+    """meets_tolerances (tool frame, Frobenius distance) decides as pose_error's norms do."""
+    q = _random_q(robot, 400, seed=4)
+    p, R = tool_pose(robot, q)
+    rng = np.random.default_rng(4)
+    moved = q + rng.normal(size=q.shape) * 10.0 ** rng.uniform(-12.0, -8.0, (len(q), 1))
+    ep, er = _errors(robot, moved, p, R)
+    expected = (ep < ik.POSITION_TOLERANCE) & (er < ik.ORIENTATION_TOLERANCE)
+    assert expected.any() and not expected.all()
+    # Away from the boundary (the two angle measures agree to rounding, some 1e-16 rad).
+    clear = (np.abs(ep / ik.POSITION_TOLERANCE - 1.0) > 1e-4) & \
+        (np.abs(er / ik.ORIENTATION_TOLERANCE - 1.0) > 1e-4)
+    np.testing.assert_array_equal(ik.meets_tolerances(robot, moved, p, R)[clear],
+                                  expected[clear])
+
+
+def test_unpolished_branches_at_once_are_each_branch_alone(robot):
+    q = _random_q(robot, 60, seed=6)
+    p, R = tool_pose(robot, q)
+    names = ik.branch_names(robot)
+    together = ik.closed_form_unpolished(robot, p, R, names)
+    for name in names:
+        alone = ik.closed_form_unpolished(robot, p, R, (name,))[name]
+        np.testing.assert_array_equal(alone.q, together[name].q)
+        np.testing.assert_array_equal(alone.valid, together[name].valid)
+
+
 def test_quaternions_and_matrices_agree(ur5e):
     q = _random_q(ur5e, 20)
     p, R = tool_pose(ur5e, q)

@@ -348,6 +348,30 @@ def test_reduced_dynamics_rebuild_the_torque_and_mass_matrix_is_symmetric():
     np.testing.assert_allclose(M[0][np.ix_(perm, perm)], Mp, rtol=0, atol=TAU_TOL)
 
 
+@pytest.mark.parametrize('name', ['ur5e.urdf', 'puma560.urdf', 'test robot'])
+def test_reduced_dynamics_are_pinocchios_rnea_of_three_motion_sets(name):
+    """Reduced dynamics m = M q', b = M q'' + q'^T C q', g (Eq. 21) are Pinocchio's RNEA.
+
+    The all-revolute arms take the one-pass recursion, the test robot (a prismatic joint) the
+    general passes.
+    """
+    xml = robot_xml() if name == 'test robot' else (CONFIG / name).read_text()
+    chain = load_urdf(xml, physical_inertia=name != 'puma560.urdf')
+    q, dq, ddq = _states(chain, N=12, seed=11)
+    m, b, g = serial_reduced_dynamics(chain, q, dq, ddq)
+    model, data = _pin_model(xml)
+    perm = [chain.joint_names.index(model.names[j]) for j in range(1, model.njoints)]
+    rest = np.zeros(model.nv)
+    for i in range(len(q)):
+        pq = _pin_q(model, chain, q[i])
+        gi = pin.rnea(model, data, pq, rest, rest)
+        mi = pin.rnea(model, data, pq, rest, _pin_v(model, chain, dq[i])) - gi
+        bi = pin.rnea(model, data, pq, _pin_v(model, chain, dq[i]),
+                      _pin_v(model, chain, ddq[i])) - gi
+        for ours, theirs in ((m, mi), (b, bi), (g, gi)):
+            assert np.abs(ours[i, perm] - theirs).max() < TAU_TOL
+
+
 # -- refusals ----------------------------------------------------------------------------------
 
 def _refused(source, *names, **options):

@@ -262,6 +262,36 @@ def test_singular_pose_path_is_refused_naming_s_and_joint():
     assert exc.joint in ('joint_4', 'joint_5', 'joint_6')
 
 
+def test_a_branch_built_after_another_path_is_that_paths_own():
+    """Another path on as many nodes gets its own branches, not the kept ones.
+
+    The last task's pose evaluation and closed forms are kept (the ranking builds every
+    branch on the same nodes).
+    """
+    arm = robot('ur5e')
+    first = pose_path_from_poses(bezier_poses('ur5e'))
+    shifted = bezier_poses('ur5e').copy()
+    shifted[1:, 2] += 0.02
+    second = pose_path_from_poses(shifted)
+    fresh = load_robot(URDF['ur5e'])           # its own kinematics: nothing kept yet
+    outcomes = []
+    for name in branch_names(arm):
+        results = []
+        for who, path in ((arm, first), (arm, second), (fresh, second)):
+            grid = path.grid(100)
+            try:
+                results.append(JointPath.build(who, path, grid.s, name, grid.piece)[1].q)
+            except TppError as exc:
+                results.append(exc.describe())
+        outcomes.append(isinstance(results[1], str))
+        if isinstance(results[1], str):
+            assert results[1] == results[2]
+        else:
+            np.testing.assert_array_equal(results[1], results[2])
+            assert not np.array_equal(results[0], results[1])
+    assert not all(outcomes)
+
+
 def test_joint_path_entry_point_and_branch_names():
     """JointPath.build(robot, path, s, branch=name) on a URDF arm; names from its kinematics."""
     rb = robot('ur5e')

@@ -622,7 +622,8 @@ def _solve_closed_form(geo, p, R, names):
             q, margin = _spherical(geo, np.tile(RH, (k, 1, 1)), np.tile(pH, (k, 1)),
                                    (rows[:, 0], rows[:, 1], rows[:, 2]))
             q, margin = q.reshape(k, N, 6), margin.reshape(k, N)
-    return _wrap(np.nan_to_num(q)), margin
+    q[np.isnan(q)] = 0.0                     # no real root: margin < 0 marks it
+    return _wrap(q), margin
 
 
 def closed_form_unpolished(chain: SerialChain, p, R, names) -> dict:

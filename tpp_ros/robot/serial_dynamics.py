@@ -233,12 +233,28 @@ def tool_bias(chain: SerialChain, fr: SerialFrames, qd: np.ndarray) -> np.ndarra
     acceleration (rad/s^2) at q_ddot = 0, base frame.
     """
     n = chain.dof
-    qd = np.asarray(qd, dtype=float)[:, None]
-    omega, alpha, acc = _forward(chain, fr, qd, np.zeros_like(qd))
-    w, a = omega[:, n - 1, 0], alpha[:, n - 1, 0]
+    qd = np.asarray(qd, dtype=float)
     r = fr.tool_p - fr.p[:, n - 1]
     out = np.empty((6, r.shape[-1]))
-    out[:3] = acc[:, n - 1, 0] + cross3(a, r) + cross3(w, cross3(w, r))
+    if chain.revolute.all():
+        # The recursion of _forward at q_ddot = 0 for one motion set: each body turns by
+        # omega_{j-1} x q_dot_j z_j more, each joint origin steps alpha_{j-1} x r_j +
+        # omega_{j-1} x (omega_{j-1} x r_j) (r_j = p_j - p_{j-1}).
+        Z, p = fr.z, fr.p
+        steps = p.copy()
+        steps[:, 1:] -= p[:, :-1]
+        spin = qd[None] * Z
+        omega = _cumsum(spin)
+        omega_prev = omega - spin
+        turn = cross3(omega_prev, spin)
+        alpha = _cumsum(turn)
+        acc = (cross3(alpha - turn, steps)
+               + cross3(omega_prev, cross3(omega_prev, steps))).sum(axis=1)
+        w, a = omega[:, n - 1], alpha[:, n - 1]
+    else:
+        omega, alpha, acc = _forward(chain, fr, qd[:, None], np.zeros((n, 1) + qd.shape[1:]))
+        w, a, acc = omega[:, n - 1, 0], alpha[:, n - 1, 0], acc[:, n - 1, 0]
+    out[:3] = acc + cross3(a, r) + cross3(w, cross3(w, r))
     out[3:] = a
     return out
 
@@ -341,8 +357,7 @@ def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
     acc_b = _cumsum(cross3(alpha - turn, r) + cross3(omega_prev, lever))
     rc = fr.com - p
     whirl = cross3(omega, rc)
-    inertia_times = fr.inertia_times
-    I_omega = inertia_times(omega[:, :, None])[:, :, 0]
+    I_omega, I_alpha = np.moveaxis(fr.inertia_times(np.stack((omega, alpha), axis=2)), 2, 0)
     mass = chain.mass[None, :, None]
     n, N = dq.shape
     force = np.empty((3, n, 3, N))                             # sets m, b, g
@@ -353,7 +368,7 @@ def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
     # (set g has none).
     moment = cross3(fr.com[:, :, None], force)
     moment[:, :, 0] += I_omega
-    moment[:, :, 1] += inertia_times(alpha[:, :, None])[:, :, 0] + cross3(omega, I_omega)
+    moment[:, :, 1] += I_alpha + cross3(omega, I_omega)
     moment = _cumsum(moment, reverse=True)
     f = _cumsum(force, reverse=True)
     # tau_j = z_j . (moment_j - p_j x f_j), and z . (p x f) = f . (z x p).
