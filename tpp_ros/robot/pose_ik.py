@@ -614,7 +614,7 @@ def _solve_closed_form(geo, p, R, names):
     pH = p - _mv(RH, geo.p0)
     with np.errstate(invalid='ignore', divide='ignore'):
         if geo.kind == 'ur':
-            q, margin = _ur(geo, np.transpose(RH, (1, 2, 0)), pH.T,
+            q, margin = _ur(geo, np.ascontiguousarray(np.transpose(RH, (1, 2, 0))), pH.T,
                             tuple(signs[:, i, None] for i in range(3)))
             q = np.ascontiguousarray(np.moveaxis(q, 0, -1))
         else:
