@@ -21,6 +21,7 @@ from tpp_ros.resources import default_robot_path
 from tpp_ros.robot.model import load_robot, robot_from_chain
 from tpp_ros.robot.pose_ik import closed_form_branches, matrix_to_quaternion, rotation_log
 from tpp_ros.robot.serial_chain import chain_from_robot_model
+from tpp_ros.robot.serial_dynamics import serial_frames
 from tpp_ros.sampling import evaluate_trajectory
 from tpp_ros.task_path import pose_path_from_poses
 from tpp_ros.tools import cli
@@ -290,6 +291,23 @@ def test_a_branch_built_after_another_path_is_that_paths_own():
             np.testing.assert_array_equal(results[1], results[2])
             assert not np.array_equal(results[0], results[1])
     assert not all(outcomes)
+
+
+def test_joint_samples_carry_the_frames_of_their_q():
+    """The samples' frames are the forward kinematics of their q, on and between the nodes.
+
+    The closed form's check frames serve the fitted branch (whole turns apart).
+    """
+    arm = robot('ur5e')
+    path = pose_path_from_poses(bezier_poses('ur5e'))
+    grid = path.grid(200)
+    joint_path, samples = JointPath.build(arm, path, grid.s, branch_names(arm)[3], grid.piece)
+    between = joint_path.evaluate(0.5 * (grid.s[1:] + grid.s[:-1]))
+    for js in (samples, between):
+        fr = serial_frames(arm.chain, js.q)
+        for name in ('R', 'p', 'tool_R', 'tool_p', 'com', 'principal'):
+            np.testing.assert_allclose(getattr(js.chain, name), getattr(fr, name), rtol=0,
+                                       atol=1e-12)
 
 
 def test_joint_path_entry_point_and_branch_names():

@@ -232,8 +232,13 @@ def meets_tolerances(chain: SerialChain, q, p, R) -> np.ndarray:
     distance of the matrices, which it fixes, rather than through the matrix logarithm.
     """
     p_q, R_q = tool_pose(chain, q)
-    position = p - p_q
-    rotation = (R - R_q).reshape(len(p), 9)
+    return poses_agree(p_q.T, np.transpose(R_q, (1, 2, 0)), p, R)
+
+
+def poses_agree(tool_p, tool_R, p, R) -> np.ndarray:
+    """Return the test of :func:`meets_tolerances` for tool frames (3, N) and (3, 3, N)."""
+    position = p - tool_p.T
+    rotation = (R - np.transpose(tool_R, (2, 0, 1))).reshape(len(p), 9)
     return ((np.einsum('ni,ni->n', position, position) < POSITION_TOLERANCE ** 2)
             & (np.einsum('ni,ni->n', rotation, rotation) < _FROBENIUS_TOLERANCE ** 2))
 

@@ -298,6 +298,7 @@ class SerialKinematics:
         self.position_min = chain.position_min
         self.position_max = chain.position_max
         self._memo = None         # (p, R, {name: unpolished BranchSolution}) of the last task
+        self._frames_of = None    # (q, its SerialFrames or None) of the last closed form
 
     def task_dims(self):
         """Task dimensions this chain can follow: (3,) for 3 joints, (6,) for 6."""
@@ -314,7 +315,14 @@ class SerialKinematics:
         return ['numeric']
 
     def frames(self, q):
-        """Forward kinematics (SerialFrames) of q (N, n)."""
+        """Forward kinematics (SerialFrames) of q (N, n).
+
+        A q that the closed form just returned (:meth:`fit_branch`, :meth:`ik`) has its frames
+        from the closed form's check already.
+        """
+        known, self._frames_of = self._frames_of, None
+        if known is not None and known[0] is q and known[1] is not None:
+            return known[1]
         return serial_frames(self.chain, q)
 
     def tool_pose(self, q):
@@ -447,21 +455,27 @@ class SerialKinematics:
 
     def _solve_branches(self, task, s, names, whole=None):
         for name in names:
-            sol = closed_form(self.chain, task.p, task.R, name,
-                              None if whole is None else whole[name])
+            self._frames_of = None
+            sol, frames = _checked_closed_form(self.chain, task.p, task.R, name,
+                                               None if whole is None else whole[name])
             if not sol.valid.all():
                 k = int(np.argmin(sol.valid))
                 yield name, _Unreachable(TppError(
                     ErrorKind.UNREACHABLE, f'branch {name} has no solution for the pose at '
                     f'{task.p[k].round(4).tolist()}', s=float(s[k])))
                 continue
+            self._frames_of = (sol.q, frames)
             yield name, sol.q
 
     def fit_branch(self, s, q):
         """Unwrap along s, check continuity, shift by 2 pi into the limits: (q, problem)."""
         if isinstance(q, _Unreachable):
             return None, q.problem
-        return fit_branch(self, s, q)
+        fitted, problem = fit_branch(self, s, q)
+        known = self._frames_of
+        # Whole turns apart, the fitted branch has the frames of the closed form's q.
+        self._frames_of = (fitted, known[1]) if known is not None and known[0] is q else None
+        return fitted, problem
 
     def ik(self, name, task, q_near):
         """Return the branch ``name`` at the task samples, nearest (mod 2 pi) to q_near (N, n)."""
@@ -469,9 +483,10 @@ class SerialKinematics:
         if task.dim == 3:
             return pose_ik.position_ik(chain, task.p, q_near).q
         if name in pose_ik.branch_names(chain):
-            sol = closed_form(chain, task.p, task.R, name)
+            sol, frames = _checked_closed_form(chain, task.p, task.R, name)
             q = sol.q + 2.0 * np.pi * np.round((q_near - sol.q) / (2.0 * np.pi))
             if sol.valid.all():
+                self._frames_of = (q, frames)           # whole turns from sol.q
                 return q
             bad = ~sol.valid
             q[bad] = pose_ik.pose_ik(chain, task.p[bad], task.R[bad], q_near[bad]).q
@@ -487,17 +502,29 @@ def closed_form(chain, p, R, name, unpolished=None):
     it against the tolerances of pose_ik and only the points that miss them get the numeric
     polish. ``unpolished``: the branch's closed form at the poses, if already solved.
     """
+    return _checked_closed_form(chain, p, R, name, unpolished)[0]
+
+
+def _checked_closed_form(chain, p, R, name, unpolished=None):
+    """:func:`closed_form` and the frames of its q (SerialFrames), or None if polished.
+
+    The check's forward kinematics is the full frames pass, so that the joint path can use
+    it for the branch (q moved by whole turns has the same frames).
+    """
     sol = unpolished if unpolished is not None else \
         pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
     q, valid = sol.q, sol.valid.copy()
+    frames = None
     if valid.any():
-        miss = valid & ~pose_ik.meets_tolerances(chain, q, p, R)
+        frames = serial_frames(chain, q)
+        miss = valid & ~pose_ik.poses_agree(frames.tool_p, frames.tool_R, p, R)
         if miss.any():
             fix = pose_ik.pose_ik(chain, p[miss], R[miss], q[miss], iterations=2, max_step=0.05)
             q = q.copy()
             q[miss] = wrap(fix.q)
             valid[miss] = fix.converged
-    return pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin)
+            frames = None
+    return pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), frames
 
 
 def _position_seeds(chain):
