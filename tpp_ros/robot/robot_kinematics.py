@@ -297,7 +297,7 @@ class SerialKinematics:
         self.revolute = chain.revolute
         self.position_min = chain.position_min
         self.position_max = chain.position_max
-        self._memo = None         # (p, R, {name: unpolished BranchSolution}) of the last task
+        self._memo = None         # _KeptBranches of the last task
         self._frames_of = None    # (q, its SerialFrames or None) of the last closed form
 
     def task_dims(self):
@@ -414,9 +414,10 @@ class SerialKinematics:
         """
         chain = self.chain
         every = coarse_nodes(len(s))
-        whole = None
+        kept = None
         if len(names) == 1 or len(s) <= ALL_BRANCHES_BELOW:
-            whole = self._unpolished(task, names)
+            kept = self._kept(task, names)
+            whole = kept.unpolished
             coarse = {name: whole[name]._replace(q=whole[name].q[every],
                                                  valid=whole[name].valid[every])
                       for name in names}
@@ -430,34 +431,36 @@ class SerialKinematics:
             raise TppError(ErrorKind.UNREACHABLE, 'no IK branch of the arm reaches the pose '
                            f'at {task.p[k].round(4).tolist()}', s=float(s[k]))
         keep.sort(key=lambda name: travel(coarse[name].q))
-        return self._solve_branches(task, s, keep, whole)
+        return self._solve_branches(task, s, keep, kept)
 
-    def _unpolished(self, task, names):
-        """Unpolished closed-form solutions of ``names`` on every node of ``task``.
+    def _kept(self, task, names) -> '_KeptBranches':
+        """Return the closed-form solutions of the last task, with those of ``names`` solved.
 
         The ranking of ``auto`` builds every branch on the same nodes one after the other:
         the last task's solutions are kept, and on at most ALL_BRANCHES_BELOW nodes every
-        branch is solved in the first call (there the cost is mostly per call, not per
-        node).
+        branch is solved (and checked, :meth:`_KeptBranches.checked`) in the first call
+        (there the cost is mostly per call, not per node).
         """
-        memo = self._memo
-        if not (memo is not None and np.array_equal(memo[0], task.p)
-                and np.array_equal(memo[1], task.R)):
-            memo = (task.p, task.R, {})
-        solved = memo[2]
+        kept = self._memo
+        if not (kept is not None and np.array_equal(kept.p, task.p)
+                and np.array_equal(kept.R, task.R)):
+            kept = _KeptBranches(self.chain, task.p, task.R)
+        solved = kept.unpolished
         missing = [name for name in names if name not in solved]
         if missing:
-            if len(task.p) <= ALL_BRANCHES_BELOW:
+            if kept.all_at_once:
                 missing = [name for name in self.branch_names(6) if name not in solved]
             solved.update(pose_ik.closed_form_unpolished(self.chain, task.p, task.R, missing))
-        self._memo = memo
-        return solved
+        self._memo = kept
+        return kept
 
-    def _solve_branches(self, task, s, names, whole=None):
+    def _solve_branches(self, task, s, names, kept=None):
         for name in names:
             self._frames_of = None
-            sol, frames = _checked_closed_form(self.chain, task.p, task.R, name,
-                                               None if whole is None else whole[name])
+            if kept is None:
+                sol, frames = _checked_closed_form(self.chain, task.p, task.R, name)
+            else:
+                sol, frames = kept.checked(name)
             if not sol.valid.all():
                 k = int(np.argmin(sol.valid))
                 yield name, _Unreachable(TppError(
@@ -494,6 +497,25 @@ class SerialKinematics:
         return pose_ik.pose_ik(chain, task.p, task.R, q_near, max_step=0.05).q
 
 
+class _KeptBranches:
+    """Closed-form branches of one task (p (N, 3), R (N, 3, 3)): unpolished and checked."""
+
+    def __init__(self, chain, p, R):
+        self.chain, self.p, self.R = chain, p, R
+        self.all_at_once = len(p) <= ALL_BRANCHES_BELOW
+        self.unpolished = {}       # name -> BranchSolution
+        self._checked = {}         # name -> (BranchSolution, SerialFrames or None)
+
+    def checked(self, name):
+        """Return the branch, checked as :func:`closed_form` checks, and the frames of its q."""
+        if name not in self._checked:
+            names = [other for other in self.unpolished if other not in self._checked] \
+                if self.all_at_once else [name]
+            self._checked.update(_checked_closed_forms(
+                self.chain, self.p, self.R, {other: self.unpolished[other] for other in names}))
+        return self._checked[name]
+
+
 def closed_form(chain, p, R, name, unpolished=None):
     """One closed-form branch at the poses, checked (and polished only where needed).
 
@@ -506,25 +528,47 @@ def closed_form(chain, p, R, name, unpolished=None):
 
 
 def _checked_closed_form(chain, p, R, name, unpolished=None):
-    """:func:`closed_form` and the frames of its q (SerialFrames), or None if polished.
+    """Return one branch checked as by closed_form and the frames of its q (None if polished)."""
+    if unpolished is None:
+        unpolished = pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
+    return _checked_closed_forms(chain, p, R, {name: unpolished})[name]
+
+
+def _checked_closed_forms(chain, p, R, solutions):
+    """Check unpolished ``solutions`` at once: {name: (BranchSolution, frames or None)}.
 
     The check's forward kinematics is the full frames pass, so that the joint path can use
-    it for the branch (q moved by whole turns has the same frames).
+    it for the branch (q moved by whole turns has the same frames); a branch polished
+    anywhere has none.
     """
-    sol = unpolished if unpolished is not None else \
-        pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
-    q, valid = sol.q, sol.valid.copy()
-    frames = None
-    if valid.any():
-        frames = serial_frames(chain, q)
-        miss = valid & ~pose_ik.poses_agree(frames.tool_p, frames.tool_R, p, R)
+    names, N = list(solutions), len(p)
+    q_all = np.concatenate([solutions[name].q for name in names]) if len(names) > 1 else \
+        solutions[names[0]].q
+    frames_all = serial_frames(chain, q_all)
+    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R, np.tile(p, (len(names), 1)),
+                                np.tile(R, (len(names), 1, 1)))
+    out = {}
+    for i, name in enumerate(names):
+        sol = solutions[name]
+        part = slice(i * N, (i + 1) * N)
+        q, valid = sol.q, sol.valid.copy()
+        frames = _frames_part(frames_all, part) if len(names) > 1 else frames_all
+        miss = valid & ~agree[part]
         if miss.any():
             fix = pose_ik.pose_ik(chain, p[miss], R[miss], q[miss], iterations=2, max_step=0.05)
             q = q.copy()
             q[miss] = wrap(fix.q)
             valid[miss] = fix.converged
             frames = None
-    return pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), frames
+        out[name] = (pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), frames)
+    return out
+
+
+def _frames_part(frames, part):
+    """Return the frames (SerialFrames) of the configurations ``part`` (a slice)."""
+    return type(frames)(**{name: (value if name == 'moments' else
+                                  np.ascontiguousarray(value[..., part]))
+                           for name, value in vars(frames).items()})
 
 
 def _position_seeds(chain):
