@@ -84,7 +84,7 @@ def pose_path_rows(N):
             """``call(path, grid)`` on a new path: nothing kept from an earlier call."""
             def run():
                 path = pose_path_from_poses(poses)
-                kin._memo = None
+                kin._last_task = None
                 call(path, path.grid(nodes))
             return run
 

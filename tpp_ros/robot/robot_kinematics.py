@@ -280,11 +280,6 @@ def fit_branch(kin, s, q, which='this IK branch'):
     return q, None
 
 
-#: On at most this many nodes every closed-form branch is solved at once (see
-#: ``SerialKinematics._unpolished``): 8 branches there cost about twice one.
-ALL_BRANCHES_BELOW = 256
-
-
 class SerialKinematics:
     """The generic serial chain (URDF, or a DH model through chain_from_robot_model)."""
 
@@ -297,7 +292,7 @@ class SerialKinematics:
         self.revolute = chain.revolute
         self.position_min = chain.position_min
         self.position_max = chain.position_max
-        self._memo = None         # _KeptBranches of the last task
+        self._last_task = None         # _KeptBranches of the last task
         self._frames_of = None    # (q, its SerialFrames or None) of the last closed form
 
     def task_dims(self):
@@ -441,7 +436,7 @@ class SerialKinematics:
         branch is solved (and checked, :meth:`_KeptBranches.checked`) in the first call
         (there the cost is mostly per call, not per node).
         """
-        kept = self._memo
+        kept = self._last_task
         if not (kept is not None and np.array_equal(kept.p, task.p)
                 and np.array_equal(kept.R, task.R)):
             kept = _KeptBranches(self.chain, task.p, task.R)
@@ -451,7 +446,7 @@ class SerialKinematics:
             if kept.all_at_once:
                 missing = [name for name in self.branch_names(6) if name not in solved]
             solved.update(pose_ik.closed_form_unpolished(self.chain, task.p, task.R, missing))
-        self._memo = kept
+        self._last_task = kept
         return kept
 
     def _solve_branches(self, task, s, names, kept=None):
@@ -495,6 +490,11 @@ class SerialKinematics:
             q[bad] = pose_ik.pose_ik(chain, task.p[bad], task.R[bad], q_near[bad]).q
             return q
         return pose_ik.pose_ik(chain, task.p, task.R, q_near, max_step=0.05).q
+
+
+#: On at most this many nodes every closed-form branch is solved and checked at once (see
+#: ``SerialKinematics._kept``): 8 branches there cost about twice one.
+ALL_BRANCHES_BELOW = 256
 
 
 class _KeptBranches:
