@@ -292,7 +292,7 @@ class SerialKinematics:
         self.revolute = chain.revolute
         self.position_min = chain.position_min
         self.position_max = chain.position_max
-        self._last_task = None         # _KeptBranches of the last task
+        self._last_task = None    # _KeptBranches of the last task
         self._frames_of = None    # (q, its SerialFrames or None) of the last closed form
 
     def task_dims(self):
