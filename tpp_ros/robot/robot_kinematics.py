@@ -432,9 +432,10 @@ class SerialKinematics:
         """Return the closed-form solutions of the last task, with those of ``names`` solved.
 
         The ranking of ``auto`` builds every branch on the same nodes one after the other:
-        the last task's solutions are kept, and on at most ALL_BRANCHES_BELOW nodes every
-        branch is solved (and checked, :meth:`_KeptBranches.checked`) in the first call
-        (there the cost is mostly per call, not per node).
+        the last task's solutions are kept, and on at most ALL_BRANCHES_BELOW nodes the
+        second branch asked for brings all the others with it (solved, and checked by
+        :meth:`_KeptBranches.checked`, at once: there the cost is mostly per call, not per
+        node).
         """
         kept = self._last_task
         if not (kept is not None and np.array_equal(kept.p, task.p)
@@ -443,7 +444,7 @@ class SerialKinematics:
         solved = kept.unpolished
         missing = [name for name in names if name not in solved]
         if missing:
-            if kept.all_at_once:
+            if kept.all_at_once and solved:          # a second branch: the rest with it
                 missing = [name for name in self.branch_names(6) if name not in solved]
             solved.update(pose_ik.closed_form_unpolished(self.chain, task.p, task.R, missing))
         self._last_task = kept
@@ -492,8 +493,8 @@ class SerialKinematics:
         return pose_ik.pose_ik(chain, task.p, task.R, q_near, max_step=0.05).q
 
 
-#: On at most this many nodes every closed-form branch is solved and checked at once (see
-#: ``SerialKinematics._kept``): 8 branches there cost about twice one.
+#: On at most this many nodes the closed-form branches after the first are solved and
+#: checked at once (see ``SerialKinematics._kept``): 8 branches there cost about twice one.
 ALL_BRANCHES_BELOW = 256
 
 
@@ -510,7 +511,7 @@ class _KeptBranches:
         """Return the branch, checked as :func:`closed_form` checks, and the frames of its q."""
         if name not in self._checked:
             names = [other for other in self.unpolished if other not in self._checked] \
-                if self.all_at_once else [name]
+                if self.all_at_once and self._checked else [name]
             self._checked.update(_checked_closed_forms(
                 self.chain, self.p, self.R, {other: self.unpolished[other] for other in names}))
         return self._checked[name]
