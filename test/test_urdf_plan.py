@@ -21,6 +21,7 @@ from tpp_ros.resources import default_robot_path
 from tpp_ros.robot.model import load_robot, robot_from_chain
 from tpp_ros.robot.pose_ik import closed_form_branches, matrix_to_quaternion, rotation_log
 from tpp_ros.robot.serial_chain import chain_from_robot_model
+from tpp_ros.robot.serial_dynamics import serial_frames
 from tpp_ros.sampling import evaluate_trajectory
 from tpp_ros.task_path import pose_path_from_poses
 from tpp_ros.tools import cli
@@ -260,6 +261,53 @@ def test_singular_pose_path_is_refused_naming_s_and_joint():
     assert exc.kind.value == 'singular'
     assert abs(exc.s - 0.3) < 0.005
     assert exc.joint in ('joint_4', 'joint_5', 'joint_6')
+
+
+def test_a_branch_built_after_another_path_is_that_paths_own():
+    """Another path on as many nodes gets its own branches, not the kept ones.
+
+    The last task's pose evaluation and closed forms are kept (the ranking builds every
+    branch on the same nodes).
+    """
+    arm = robot('ur5e')
+    first = pose_path_from_poses(bezier_poses('ur5e'))
+    shifted = bezier_poses('ur5e').copy()
+    shifted[1:, 2] += 0.02
+    second = pose_path_from_poses(shifted)
+    fresh = load_robot(URDF['ur5e'])           # its own kinematics: nothing kept yet
+    outcomes = []
+    for name in branch_names(arm):
+        results = []
+        for who, path in ((arm, first), (arm, second), (fresh, second)):
+            grid = path.grid(100)
+            try:
+                results.append(JointPath.build(who, path, grid.s, name, grid.piece)[1].q)
+            except TppError as exc:
+                results.append(exc.describe())
+        outcomes.append(isinstance(results[1], str))
+        if isinstance(results[1], str):
+            assert results[1] == results[2]
+        else:
+            np.testing.assert_array_equal(results[1], results[2])
+            assert not np.array_equal(results[0], results[1])
+    assert not all(outcomes)
+
+
+def test_joint_samples_carry_the_frames_of_their_q():
+    """The samples' frames are the forward kinematics of their q, on and between the nodes.
+
+    The closed form's check frames serve the fitted branch (whole turns apart).
+    """
+    arm = robot('ur5e')
+    path = pose_path_from_poses(bezier_poses('ur5e'))
+    grid = path.grid(200)
+    joint_path, samples = JointPath.build(arm, path, grid.s, branch_names(arm)[3], grid.piece)
+    between = joint_path.evaluate(0.5 * (grid.s[1:] + grid.s[:-1]))
+    for js in (samples, between):
+        fr = serial_frames(arm.chain, js.q)
+        for name in ('R', 'p', 'tool_R', 'tool_p', 'com', 'principal'):
+            np.testing.assert_allclose(getattr(js.chain, name), getattr(fr, name), rtol=0,
+                                       atol=1e-12)
 
 
 def test_joint_path_entry_point_and_branch_names():

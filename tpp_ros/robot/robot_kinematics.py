@@ -343,6 +343,8 @@ class SerialKinematics:
         self.revolute = chain.revolute
         self.position_min = chain.position_min
         self.position_max = chain.position_max
+        self._last_task = None    # _KeptBranches of the last task
+        self._frames_of = None    # (q, its SerialFrames or None) of the last closed form
 
     def task_dims(self):
         """Task dimensions this chain can follow: (3,) for 3 joints, (6,) for 6."""
@@ -359,13 +361,19 @@ class SerialKinematics:
         return ['numeric']
 
     def frames(self, q):
-        """Forward kinematics (SerialFrames) of q (N, n)."""
+        """Forward kinematics (SerialFrames) of q (N, n).
+
+        A q that the closed form just returned (:meth:`fit_branch`, :meth:`ik`) has its frames
+        from the closed form's check already.
+        """
+        known, self._frames_of = self._frames_of, None
+        if known is not None and known[0] is q and known[1] is not None:
+            return known[1]
         return serial_frames(self.chain, q)
 
     def tool_pose(self, q):
         """Tool position (N, 3) and rotation (N, 3, 3)."""
-        fr = serial_frames(self.chain, q)
-        return fr.tool_p.T, np.transpose(fr.tool_R, (2, 0, 1))
+        return pose_ik.tool_pose(self.chain, q)
 
     def tool_position(self, fr):
         """Tool position (N, 3) of the frames."""
@@ -382,16 +390,20 @@ class SerialKinematics:
         return bias if dim == 6 else bias[:3]
 
     def inverse(self, J):
-        """Return J^-1 (d, d, N) of J (d, d, N), batched."""
+        """Return J^-1 of J (d, d, N) for :meth:`apply`: (3, 3, N) for d = 3.
+
+        For d = 6 the Jacobians themselves, batch first (N, 6, 6): :meth:`apply` solves with
+        them, cheaper than the inverse and two products.
+        """
         if J.shape[0] == 3:
             return inverse3(J)[0]
-        return np.transpose(np.linalg.inv(np.transpose(J, (2, 0, 1))), (1, 2, 0))
+        return np.transpose(J, (2, 0, 1))
 
     def apply(self, inv, v):
-        """Return inv @ v for v (d, N)."""
+        """Return J^-1 v for v (d, N), ``inv`` from :meth:`inverse`."""
         if v.shape[0] == 3:
             return matvec3(inv, v)
-        return np.einsum('ijn,jn->in', inv, v)
+        return np.linalg.solve(inv, v.T[..., None])[..., 0].T
 
     def smallest_singular_value(self, J):
         """Smallest singular value (N,) of the task Jacobians."""
@@ -442,11 +454,22 @@ class SerialKinematics:
         """Closed-form branches, shortest travel first (ordered on a coarse subsample).
 
         Only branches with a solution at every coarse node are kept; each branch's full
-        solution is computed when it is tried (a generator), like the DH branches.
+        solution is computed when it is tried (a generator), like the DH branches. One
+        branch, or a few nodes, are solved on every node at once (the coarse subsample is
+        then a part of it).
         """
         chain = self.chain
         every = coarse_nodes(len(s))
-        coarse = pose_ik.closed_form_unpolished(chain, task.p[every], task.R[every], names)
+        kept = None
+        if len(names) == 1 or len(s) <= ALL_BRANCHES_BELOW:
+            kept = self._kept(task, names)
+            whole = kept.unpolished
+            coarse = {name: whole[name]._replace(q=whole[name].q[every],
+                                                 valid=whole[name].valid[every])
+                      for name in names}
+        else:
+            coarse = pose_ik.closed_form_unpolished(chain, task.p[every], task.R[every],
+                                                    names)
         keep = [name for name in names if coarse[name].valid.all()]
         if not keep:
             worst = max(names, key=lambda name: int(np.argmin(coarse[name].valid)))
@@ -454,24 +477,55 @@ class SerialKinematics:
             raise TppError(ErrorKind.UNREACHABLE, 'no IK branch of the arm reaches the pose '
                            f'at {task.p[k].round(4).tolist()}', s=float(s[k]))
         keep.sort(key=lambda name: travel(coarse[name].q))
-        return self._solve_branches(task, s, keep)
+        return self._solve_branches(task, s, keep, kept)
 
-    def _solve_branches(self, task, s, names):
+    def _kept(self, task, names) -> '_KeptBranches':
+        """Return the closed-form solutions of the last task, with those of ``names`` solved.
+
+        The ranking of ``auto`` builds every branch on the same nodes one after the other:
+        the last task's solutions are kept, and on at most ALL_BRANCHES_BELOW nodes the
+        second branch asked for brings all the others with it (solved, and checked by
+        :meth:`_KeptBranches.checked`, at once: there the cost is mostly per call, not per
+        node).
+        """
+        kept = self._last_task
+        if not (kept is not None and np.array_equal(kept.p, task.p)
+                and np.array_equal(kept.R, task.R)):
+            kept = _KeptBranches(self.chain, task.p, task.R)
+        solved = kept.unpolished
+        missing = [name for name in names if name not in solved]
+        if missing:
+            if kept.all_at_once and solved:          # a second branch: the rest with it
+                missing = [name for name in self.branch_names(6) if name not in solved]
+            solved.update(pose_ik.closed_form_unpolished(self.chain, task.p, task.R, missing))
+        self._last_task = kept
+        return kept
+
+    def _solve_branches(self, task, s, names, kept=None):
         for name in names:
-            sol = closed_form(self.chain, task.p, task.R, name)
+            self._frames_of = None
+            if kept is None:
+                sol, frames = _checked_closed_form(self.chain, task.p, task.R, name)
+            else:
+                sol, frames = kept.checked(name)
             if not sol.valid.all():
                 k = int(np.argmin(sol.valid))
                 yield name, _Unreachable(TppError(
                     ErrorKind.UNREACHABLE, f'branch {name} has no solution for the pose at '
                     f'{task.p[k].round(4).tolist()}', s=float(s[k])))
                 continue
+            self._frames_of = (sol.q, frames)
             yield name, sol.q
 
     def fit_branch(self, s, q):
         """Unwrap along s, check continuity, shift by 2 pi into the limits: (q, problem)."""
         if isinstance(q, _Unreachable):
             return None, q.problem
-        return fit_branch(self, s, q)
+        fitted, problem = fit_branch(self, s, q)
+        known = self._frames_of
+        # Whole turns apart, the fitted branch has the frames of the closed form's q.
+        self._frames_of = (fitted, known[1]) if known is not None and known[0] is q else None
+        return fitted, problem
 
     def ik(self, name, task, q_near):
         """Return the branch ``name`` at the task samples, nearest (mod 2 pi) to q_near (N, n)."""
@@ -479,9 +533,10 @@ class SerialKinematics:
         if task.dim == 3:
             return pose_ik.position_ik(chain, task.p, q_near).q
         if name in pose_ik.branch_names(chain):
-            sol = closed_form(chain, task.p, task.R, name)
+            sol, frames = _checked_closed_form(chain, task.p, task.R, name)
             q = sol.q + 2.0 * np.pi * np.round((q_near - sol.q) / (2.0 * np.pi))
             if sol.valid.all():
+                self._frames_of = (q, frames)           # whole turns from sol.q
                 return q
             bad = ~sol.valid
             q[bad] = pose_ik.pose_ik(chain, task.p[bad], task.R[bad], q_near[bad]).q
@@ -489,27 +544,83 @@ class SerialKinematics:
         return pose_ik.pose_ik(chain, task.p, task.R, q_near, max_step=0.05).q
 
 
-def closed_form(chain, p, R, name):
+#: On at most this many nodes the closed-form branches after the first are solved and
+#: checked at once (see ``SerialKinematics._kept``): 8 branches there cost about twice one.
+ALL_BRANCHES_BELOW = 256
+
+
+class _KeptBranches:
+    """Closed-form branches of one task (p (N, 3), R (N, 3, 3)): unpolished and checked."""
+
+    def __init__(self, chain, p, R):
+        self.chain, self.p, self.R = chain, p, R
+        self.all_at_once = len(p) <= ALL_BRANCHES_BELOW
+        self.unpolished = {}       # name -> BranchSolution
+        self._checked = {}         # name -> (BranchSolution, SerialFrames or None)
+
+    def checked(self, name):
+        """Return the branch, checked as :func:`closed_form` checks, and the frames of its q."""
+        if name not in self._checked:
+            names = [other for other in self.unpolished if other not in self._checked] \
+                if self.all_at_once and self._checked else [name]
+            self._checked.update(_checked_closed_forms(
+                self.chain, self.p, self.R, {other: self.unpolished[other] for other in names}))
+        return self._checked[name]
+
+
+def closed_form(chain, p, R, name, unpolished=None):
     """One closed-form branch at the poses, checked (and polished only where needed).
 
     As ``pose_ik.closed_form_branches(..., polish=2)``, cheaper: the closed form is exact to
     rounding for an exact UR / spherical-wrist geometry, so one forward kinematics pass checks
     it against the tolerances of pose_ik and only the points that miss them get the numeric
-    polish.
+    polish. ``unpolished``: the branch's closed form at the poses, if already solved.
     """
-    sol = pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
-    q, valid = sol.q, sol.valid.copy()
-    if valid.any():
-        e, _ = pose_ik.pose_error(chain, q, p, R)
-        met = (np.linalg.norm(e[:, :3], axis=1) < pose_ik.POSITION_TOLERANCE) & \
-            (np.linalg.norm(e[:, 3:], axis=1) < pose_ik.ORIENTATION_TOLERANCE)
-        miss = valid & ~met
+    return _checked_closed_form(chain, p, R, name, unpolished)[0]
+
+
+def _checked_closed_form(chain, p, R, name, unpolished=None):
+    """Return one branch checked as by closed_form and the frames of its q (None if polished)."""
+    if unpolished is None:
+        unpolished = pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
+    return _checked_closed_forms(chain, p, R, {name: unpolished})[name]
+
+
+def _checked_closed_forms(chain, p, R, solutions):
+    """Check unpolished ``solutions`` at once: {name: (BranchSolution, frames or None)}.
+
+    The check's forward kinematics is the full frames pass, so that the joint path can use
+    it for the branch (q moved by whole turns has the same frames); a branch polished
+    anywhere has none.
+    """
+    names, N = list(solutions), len(p)
+    q_all = np.concatenate([solutions[name].q for name in names]) if len(names) > 1 else \
+        solutions[names[0]].q
+    frames_all = serial_frames(chain, q_all)
+    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R, np.tile(p, (len(names), 1)),
+                                np.tile(R, (len(names), 1, 1)))
+    out = {}
+    for i, name in enumerate(names):
+        sol = solutions[name]
+        part = slice(i * N, (i + 1) * N)
+        q, valid = sol.q, sol.valid.copy()
+        frames = _frames_part(frames_all, part) if len(names) > 1 else frames_all
+        miss = valid & ~agree[part]
         if miss.any():
             fix = pose_ik.pose_ik(chain, p[miss], R[miss], q[miss], iterations=2, max_step=0.05)
             q = q.copy()
             q[miss] = wrap(fix.q)
             valid[miss] = fix.converged
-    return pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin)
+            frames = None
+        out[name] = (pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), frames)
+    return out
+
+
+def _frames_part(frames, part):
+    """Return the frames (SerialFrames) of the configurations ``part`` (a slice)."""
+    return type(frames)(**{name: (value if name == 'moments' else
+                                  np.ascontiguousarray(value[..., part]))
+                           for name, value in vars(frames).items()})
 
 
 def _position_seeds(chain):

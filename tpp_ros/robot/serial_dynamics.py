@@ -113,8 +113,8 @@ class SerialFrames:
         return self.R[:, 2]
 
 
-def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
-    """Forward kinematics of all joint frames and the tool for q of shape (N, n), rad or m."""
+def _joint_frames(chain: SerialChain, q: np.ndarray):
+    """Aligned joint frames R (3, 3, n, N), origins p (3, n, N) and the tool's (R, p)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     k = _aligned(chain)
     qT = q.T
@@ -128,9 +128,8 @@ def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
             base = np.broadcast_to(t[:, None], (3, N))
         else:
             F = R[:, :, j - 1]
-            G = (F[:, 0, None] * C[0][None, :, None] + F[:, 1, None] * C[1][None, :, None]
-                 + F[:, 2, None] * C[2][None, :, None])
-            base = p[:, j - 1] + F[:, 0] * t[0] + F[:, 1] * t[1] + F[:, 2] * t[2]
+            G = np.einsum('icN,cb->ibN', F, C)                 # F C
+            base = p[:, j - 1] + np.einsum('icN,c->iN', F, t)   # + F t
         if chain.revolute[j]:
             c, s = np.cos(qT[j]), np.sin(qT[j])
             R[:, 0, j] = G[:, 0] * c + G[:, 1] * s
@@ -141,25 +140,26 @@ def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
             R[:, :, j] = G
             p[:, j] = base + G[:, 2] * qT[j]
     F = R[:, :, n - 1]
-    Ct, pt = k.tool_R, k.tool_p
-    tool_R = (F[:, 0, None] * Ct[0][None, :, None] + F[:, 1, None] * Ct[1][None, :, None]
-              + F[:, 2, None] * Ct[2][None, :, None])
-    tool_p = p[:, n - 1] + F[:, 0] * pt[0] + F[:, 1] * pt[1] + F[:, 2] * pt[2]
-    com = (p + R[:, 0] * k.com[:, 0][None, :, None] + R[:, 1] * k.com[:, 1][None, :, None]
-           + R[:, 2] * k.com[:, 2][None, :, None])
-    principal = np.empty((3, 3, n, N))
-    for a in range(3):                 # R I R^T = sum_a lam_a (R e_a)(R e_a)^T
-        principal[a] = (R[:, 0] * k.axes[:, 0, a][None, :, None]
-                        + R[:, 1] * k.axes[:, 1, a][None, :, None]
-                        + R[:, 2] * k.axes[:, 2, a][None, :, None])
+    tool_R = np.einsum('icN,cb->ibN', F, k.tool_R)
+    tool_p = p[:, n - 1] + np.einsum('icN,c->iN', F, k.tool_p)
+    return R, p, tool_R, tool_p
+
+
+def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
+    """Forward kinematics of all joint frames and the tool for q of shape (N, n), rad or m."""
+    k = _aligned(chain)
+    R, p, tool_R, tool_p = _joint_frames(chain, q)
+    com = p + np.einsum('icjN,jc->ijN', R, k.com)
+    # R I R^T = sum_a lam_a (R e_a)(R e_a)^T: the principal axes e_a in the base frame.
+    principal = np.einsum('icjN,jca->aijN', R, k.axes)
     return SerialFrames(R=R, p=p, tool_R=tool_R, tool_p=tool_p, com=com, principal=principal,
                         moments=k.eig)
 
 
 def tool_pose(chain: SerialChain, q: np.ndarray):
     """Return the tip link's position (N, 3), m, and rotation (N, 3, 3) for q (N, n)."""
-    fr = serial_frames(chain, q)
-    return fr.tool_p.T, np.transpose(fr.tool_R, (2, 0, 1))
+    _, _, tool_R, tool_p = _joint_frames(chain, q)
+    return tool_p.T, np.transpose(tool_R, (2, 0, 1))
 
 
 def tool_jacobian(chain: SerialChain, fr: SerialFrames) -> np.ndarray:
@@ -233,12 +233,28 @@ def tool_bias(chain: SerialChain, fr: SerialFrames, qd: np.ndarray) -> np.ndarra
     acceleration (rad/s^2) at q_ddot = 0, base frame.
     """
     n = chain.dof
-    qd = np.asarray(qd, dtype=float)[:, None]
-    omega, alpha, acc = _forward(chain, fr, qd, np.zeros_like(qd))
-    w, a = omega[:, n - 1, 0], alpha[:, n - 1, 0]
+    qd = np.asarray(qd, dtype=float)
     r = fr.tool_p - fr.p[:, n - 1]
     out = np.empty((6, r.shape[-1]))
-    out[:3] = acc[:, n - 1, 0] + cross3(a, r) + cross3(w, cross3(w, r))
+    if chain.revolute.all():
+        # The recursion of _forward at q_ddot = 0 for one motion set: each body turns by
+        # omega_{j-1} x q_dot_j z_j more, each joint origin steps alpha_{j-1} x r_j +
+        # omega_{j-1} x (omega_{j-1} x r_j) (r_j = p_j - p_{j-1}).
+        Z, p = fr.z, fr.p
+        steps = p.copy()
+        steps[:, 1:] -= p[:, :-1]
+        spin = qd[None] * Z
+        omega = _cumsum(spin)
+        omega_prev = omega - spin
+        turn = cross3(omega_prev, spin)
+        alpha = _cumsum(turn)
+        acc = (cross3(alpha - turn, steps)
+               + cross3(omega_prev, cross3(omega_prev, steps))).sum(axis=1)
+        w, a = omega[:, n - 1], alpha[:, n - 1]
+    else:
+        omega, alpha, acc = _forward(chain, fr, qd[:, None], np.zeros((n, 1) + qd.shape[1:]))
+        w, a, acc = omega[:, n - 1, 0], alpha[:, n - 1, 0], acc[:, n - 1, 0]
+    out[:3] = acc + cross3(a, r) + cross3(w, cross3(w, r))
     out[3:] = a
     return out
 
@@ -299,17 +315,71 @@ def serial_reduced_dynamics(chain: SerialChain, q: np.ndarray, dq: np.ndarray,
                             ddq: np.ndarray, fr: SerialFrames | None = None):
     """Return m, b, g of Eq. 21 (each (N, n)) for q, q' = dq/ds, q'' = d^2q/ds^2 (N, n).
 
-    ``m = M q'`` (armature included), ``b = M q'' + q'^T C q'``, ``g = G(q)``: one pass at rest
-    over two sets ((q_ddot = q', no gravity) and (0, gravity)) and one with velocities.
+    ``m = M q'`` (armature included), ``b = M q'' + q'^T C q'``, ``g = G(q)``: the torques of
+    three motion sets, (q_dot, q_ddot, gravity) = (0, q', no), (q', q'', no) and (0, 0,
+    yes), in one Newton-Euler pass (:func:`_reduced_newton_euler`; chains with a prismatic
+    joint take the general passes of :func:`serial_newton_euler`).
     """
     fr = serial_frames(chain, q) if fr is None else fr
     dqT, ddqT = np.asarray(dq, dtype=float).T, np.asarray(ddq, dtype=float).T
+    if chain.revolute.all():
+        tau = _reduced_newton_euler(chain, fr, dqT, ddqT)
+        return tau[:, 0].T, tau[:, 1].T, tau[:, 2].T
     rest_acc = np.stack((dqT, np.zeros_like(dqT)), axis=1)    # (n, 2, N)
     base = np.zeros((3, 2, 1))
     base[:, 1, 0] = -chain.gravity
     rest = serial_newton_euler(chain, fr, None, rest_acc, base)
     b = serial_newton_euler(chain, fr, dqT[:, None], ddqT[:, None], np.zeros((3, 1, 1)))
     return rest[:, 0].T, b[:, 0].T, rest[:, 1].T
+
+
+def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
+                          ddq: np.ndarray) -> np.ndarray:
+    """Torques (n, 3, N) of the sets m, b, g of :func:`serial_reduced_dynamics`, all revolute.
+
+    The recursion of :func:`serial_newton_euler`, shared where the sets share terms: with
+    ``w_j = q'_j z_j`` and ``omega_j = sum_{i <= j} w_i``, set m (q_ddot = q', at rest) has
+    the angular acceleration omega itself and the joint-origin steps ``omega_{j-1} x r_j``
+    (r_j = p_j - p_{j-1}); set b adds the velocity terms to the same steps; set g is the
+    weight alone (every body accelerates by -gravity, no rotation). The backward (force)
+    recursion runs on the three sets at once. ``dq``, ``ddq`` (n, N).
+    """
+    Z, p = fr.z, fr.p                                          # (3, n, N)
+    r = p.copy()
+    r[:, 1:] -= p[:, :-1]                                      # p_j - p_{j-1}; p_{-1} = 0
+    spin = dq[None] * Z
+    omega = _cumsum(spin)
+    omega_prev = omega - spin
+    turn = ddq[None] * Z + cross3(omega_prev, spin)            # set b: q''_j z_j + coriolis
+    alpha = _cumsum(turn)
+    lever = cross3(omega_prev, r)
+    acc_m = _cumsum(lever)                                     # joint origins, set m
+    acc_b = _cumsum(cross3(alpha - turn, r) + cross3(omega_prev, lever))
+    rc = fr.com - p
+    whirl = cross3(omega, rc)
+    I_omega, I_alpha = np.moveaxis(fr.inertia_times(np.stack((omega, alpha), axis=2)), 2, 0)
+    mass = chain.mass[None, :, None]
+    n, N = dq.shape
+    force = np.empty((3, n, 3, N))                             # sets m, b, g
+    np.multiply(mass, acc_m + whirl, out=force[:, :, 0])
+    np.multiply(mass, acc_b + cross3(alpha, rc) + cross3(omega, whirl), out=force[:, :, 1])
+    force[:, :, 2] = -(chain.mass[:, None] * chain.gravity).T[:, :, None]
+    # Moments about the base origin: com x force plus the moments about the centres of mass
+    # (set g has none).
+    moment = cross3(fr.com[:, :, None], force)
+    moment[:, :, 0] += I_omega
+    moment[:, :, 1] += I_alpha + cross3(omega, I_omega)
+    moment = _cumsum(moment, reverse=True)
+    f = _cumsum(force, reverse=True)
+    # tau_j = z_j . (moment_j - p_j x f_j), and z . (p x f) = f . (z x p).
+    Zk = Z[:, :, None]
+    zp = cross3(Z, p)[:, :, None]
+    tau = (moment[0] * Zk[0] + moment[1] * Zk[1] + moment[2] * Zk[2]
+           - (f[0] * zp[0] + f[1] * zp[1] + f[2] * zp[2]))
+    armature = chain.armature[:, None]
+    tau[:, 0] += armature * dq
+    tau[:, 1] += armature * ddq
+    return tau
 
 
 def serial_mass_matrix(chain: SerialChain, q: np.ndarray) -> np.ndarray:
