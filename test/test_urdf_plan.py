@@ -5,12 +5,15 @@ against the pose path), the torques of a 10x finer resampling by Pinocchio's RNE
 the limits, the cycle time converges with the grid and agrees with the LP reference solver.
 """
 
+from dataclasses import replace
 from functools import lru_cache
 import json
 
 import numpy as np
 import pytest
 
+from tpp_ros import planner
+from tpp_ros.branch_ranking import build_branches, rank_stacked
 from tpp_ros.errors import TppError
 from tpp_ros.joint_path import branch_names, JointPath
 from tpp_ros.paper import CONTROL_POINTS
@@ -365,3 +368,30 @@ def test_path_optimisation_refuses_poses():
     """plan_request(..., optimize=True) moves control points: poses are refused, saying so."""
     with pytest.raises(TppError, match='does not take poses'):
         plan_request(robot('ur5e'), bezier_poses('ur5e'), optimize=True)
+
+
+def test_auto_on_the_ur5e_is_the_fastest_of_its_eight_branches():
+    """``auto`` on a 6-joint arm: the least cycle time of the branches planned alone (1e-4).
+
+    The eight closed-form branches are ranked in one stacked problem (branch_ranking.py);
+    each one's ranking time equals its time planned alone on the ranking grid (1e-9).
+    """
+    arm, poses = robot('ur5e'), bezier_poses('ur5e')
+    chosen = plan('ur5e')
+    times = {}
+    for name in branch_names(arm, chosen.path):
+        try:
+            times[name] = plan_path(arm, poses, PlanOptions(conventional=False,
+                                                            branch=name)).cycle_time
+        except TppError:
+            continue
+    assert len(times) >= 4
+    assert chosen.cycle_time <= min(times.values()) * (1.0 + 1e-4)
+    assert chosen.cycle_time == pytest.approx(times[chosen.joint_path.branch], rel=1e-12)
+    grid = chosen.path.grid(planner.RANK_GRID_POINTS)
+    built, _ = build_branches(arm, chosen.path, grid, list(times))
+    ranking = rank_stacked(arm, grid, {n: b[1] for n, b in built.items()})
+    options = replace(PlanOptions(conventional=False), grid_points=planner.RANK_GRID_POINTS)
+    for name in ranking.times:
+        alone = planner._grid_time(arm, chosen.path, options, name, built[name])
+        assert ranking.times[name] == pytest.approx(alone, rel=1e-9, abs=1e-12)

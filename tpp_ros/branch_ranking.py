@@ -206,6 +206,7 @@ def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:
     nodes = (np.asarray(keep)[:, None] * per_node + np.arange(per_node)).reshape(-1)
     length = grid.s[-1] - grid.s[0]
     s = (grid.s[None, :] + length * np.arange(count)[:, None]).reshape(-1)
+    s = np.maximum.accumulate(s)     # b L + L and (b + 1) L may differ in the last bit
     base = per_node * np.arange(count)[:, None]
     ends = (base + np.array([0, per_node - 1])).reshape(-1)
     stops = np.concatenate([ends, (base + grid.stop_nodes).reshape(-1)]).astype(int)
