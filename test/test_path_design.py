@@ -20,8 +20,8 @@ import pytest
 from tpp_ros import paper
 from tpp_ros.errors import TppError
 from tpp_ros.path import BezierPath
-from tpp_ros.path_design import DesignOptions, optimize_control_points, search_cycle_time, \
-    search_objective
+from tpp_ros.path_design import DEFAULT_MAX_EVALUATIONS, DesignOptions, \
+    GLOBAL_MAX_COORDINATES, optimize_control_points, search_cycle_time, search_objective
 from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, plan_path, \
     plan_request, PlanOptions
 from tpp_ros.reference import lagrange_euler
@@ -66,7 +66,7 @@ def test_paper_optimum_beats_the_bezier_and_the_line():
     line = full_time(_key(paper.CONTROL_POINTS[[0, 3]]))
     assert design.start_cycle_time == pytest.approx(bezier, rel=1e-12)
     assert design.cycle_time <= design.start_cycle_time
-    # Not only no slower: clearly faster than both (0.660 s and 0.681 s; found ~0.597 s).
+    # Not only no slower: clearly faster than both (0.660 s and 0.681 s; found 0.5931 s).
     assert design.cycle_time < 0.95 * bezier
     assert design.cycle_time < 0.95 * line
     # The time reported is the full-grid plan of the returned points.
@@ -74,8 +74,23 @@ def test_paper_optimum_beats_the_bezier_and_the_line():
     assert design.plan.options.grid_points == 1000
     # End points fixed.
     np.testing.assert_array_equal(design.points[[0, -1]], paper.CONTROL_POINTS[[0, -1]])
-    assert 0 < design.evaluations <= 400
-    assert design.method == 'COBYQA'
+    assert 0 < design.evaluations <= DEFAULT_MAX_EVALUATIONS
+    assert design.method == 'differential evolution, then Nelder-Mead'
+    assert 'global phase' in design.message
+
+
+def test_paper_optimum_is_within_a_thousandth_of_the_global_search():
+    """Issue 14: a long differential evolution (5500 evaluations) found 0.5931 s; within 0.1 %.
+
+    On the full grid, the user's options: the time of the plan returned.
+    """
+    design = paper_design()
+    assert design.cycle_time <= 0.5937
+    assert design.plan.options.grid_points == DEFAULT_GRID_POINTS
+    # the optimum of issue 14: the first handle pulled towards the base and down, the second
+    # out and back (r1 = (0.263, -0.154, -0.196), r2 = (0.531, -0.136, 0.189))
+    np.testing.assert_allclose(design.points[1:3], [[0.263, -0.154, -0.196],
+                                                    [0.531, -0.136, 0.189]], atol=0.02)
 
 
 def test_paper_optimum_respects_torque_and_joint_limits_on_a_finer_resampling():
@@ -101,6 +116,15 @@ def test_optimum_is_never_slower_than_its_start(name):
     assert design.start_cycle_time == pytest.approx(full_time(_key(CASES[name])), rel=1e-12)
     assert design.cycle_time <= design.start_cycle_time
     assert design.cycle_time == pytest.approx(full_time(_key(design.points)), rel=1e-12)
+
+
+def test_from_the_line_the_global_phase_finds_the_same_optimum():
+    """The global phase does not start from the guess: the straight line ends up as well."""
+    design = optimize(ROBOT, paper.CONTROL_POINTS[[0, 3]])
+    assert design.start_cycle_time == pytest.approx(full_time(_key(paper.CONTROL_POINTS[[0, 3]])),
+                                                    rel=1e-12)
+    assert design.cycle_time <= 0.5937
+    np.testing.assert_allclose(design.points, paper_design().points, atol=0.02)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -209,6 +233,38 @@ def test_from_a_curve_the_search_returns_to_the_line():
     assert line_deviation(design.plan, A, B) < 0.01      # m, of a 0.69 m path
 
 
+def test_global_phase_returns_to_the_line_and_is_deterministic():
+    """From a curved guess, the global phase and its polish find the gantry's diagonal.
+
+    With 220 evaluations the global phase runs (5 generations of 18) and Nelder-Mead polishes
+    for the other half: within 1 % of the bound, 0.3 % measured (the line is a smooth optimum,
+    approached slowly; the local-only test above uses COBYQA). Two calls agree exactly
+    (seeded), a different seed searches differently but finds the line as well.
+    """
+    guess = np.array([A, [0.1, -0.3, 0.0], [0.0, 0.3, -0.1], B])
+    runs = [optimize(GANTRY, guess, max_evaluations=220, seed=seed, **FAST)
+            for seed in (0, 0, 1)]
+    bound = 2.0 * np.sqrt(0.4 / ACCEL)
+    for design in runs:
+        assert 'global phase' in design.message
+        assert design.method == 'differential evolution, then Nelder-Mead'
+        assert bound * (1.0 - 1e-6) <= design.cycle_time < bound * 1.01
+        assert line_deviation(design.plan, A, B) < 0.01
+    np.testing.assert_array_equal(runs[0].points, runs[1].points)
+    assert runs[0].evaluations == runs[1].evaluations
+    assert not np.array_equal(runs[0].points, runs[2].points)
+
+
+def test_global_phase_is_skipped_when_small_budget_or_off():
+    """Below 5 generations of the population, or with global_phase=False: local runs only."""
+    guess = np.array([A, [0.1, -0.3, 0.0], [0.0, 0.3, -0.1], B])
+    for design in (optimize(GANTRY, guess, max_evaluations=200, **FAST),
+                   optimize(GANTRY, guess, max_evaluations=220, global_phase=False, **FAST)):
+        assert 'global phase' not in design.message
+        assert design.method == 'COBYQA'
+        assert design.message.startswith('COBYQA from the guess')
+
+
 # ---------------------------------------------------------------------------------------------
 # (d) box, composite paths, input
 
@@ -223,6 +279,18 @@ def test_box_bounds_the_control_points():
     assert design.start_points[2, 2] == pytest.approx(0.3)
     assert design.clipped and design.summary()['start_clipped']
     assert design.cycle_time <= design.start_cycle_time
+
+
+def test_global_phase_keeps_to_the_box():
+    """The global phase searches the box too (its population is cut to it)."""
+    lo, hi = np.array([0.25, -0.4, -0.1]), np.array([0.55, 0.4, 0.3])
+    design = optimize(ROBOT, paper.CONTROL_POINTS, box=(lo, hi))
+    assert 'global phase' in design.message
+    inner = design.points[1:-1]
+    assert (inner >= lo - 1e-12).all() and (inner <= hi + 1e-12).all()
+    # the free optimum has r1 at z = -0.196, outside: the box costs time, but less than the
+    # guess takes
+    assert paper_design().cycle_time < design.cycle_time < design.start_cycle_time
 
 
 def test_composite_bezier_stays_smooth():
@@ -336,6 +404,17 @@ def test_zigzag_keeps_its_junctions_by_default():
     # the path still passes through every via-point
     p = design.plan.path.evaluate(np.cumsum(np.r_[0.0, design.plan.path.piece_lengths]))[0]
     np.testing.assert_allclose(p, guess[::3], atol=1e-9)
+
+
+def test_no_global_phase_above_its_dimension():
+    """A composite path with more free coordinates than GLOBAL_MAX_COORDINATES: local only."""
+    guess = zigzag(2)                 # 4 free handles, 12 coordinates: at the limit
+    assert 3 * 4 == GLOBAL_MAX_COORDINATES
+    design = optimize(ROBOT, guess, free_junctions=True, grid_points=200, search_grid=40,
+                      max_evaluations=300, from_line=False)
+    assert 'global phase' not in design.message       # 5 free points, 15 coordinates
+    assert design.cycle_time < design.start_cycle_time
+    np.testing.assert_array_equal(design.points[[0, -1]], guess[[0, -1]])
 
 
 def test_zigzag_junctions_move_only_when_freed():

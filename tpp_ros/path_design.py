@@ -57,7 +57,8 @@ from dataclasses import dataclass, field, replace
 import time
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import differential_evolution, minimize
+from scipy.stats import qmc
 
 from tpp_ros.errors import TppError
 from tpp_ros.path import path_from_points
@@ -66,10 +67,32 @@ from tpp_ros.robot.model import RobotModel
 
 #: Grid intervals of the objective during the search.
 DEFAULT_SEARCH_GRID = 150
-#: Objective evaluations allowed in the search (about 5 ms each on the paper's example).
-DEFAULT_MAX_EVALUATIONS = 240
+#: Objective evaluations allowed in the search (about 3-4 ms each on the paper's example).
+DEFAULT_MAX_EVALUATIONS = 450
+#: Share of the evaluations the global phase may use (the local runs get the rest).
+GLOBAL_SHARE = 0.5
+#: Half-width of the global phase's box around the chord points, as a fraction of the chord.
+GLOBAL_HALF_WIDTH = 0.4
+#: Global-phase population per free coordinate, and the least number of generations that
+#: make the phase worth its evaluations (below that the budget goes to the local runs).
+POPULATION_PER_COORDINATE = 3
+MIN_GENERATIONS = 5
+#: The global phase runs only up to this many free coordinates (four free points): beyond,
+#: a population that covers the box costs more than the whole budget.
+GLOBAL_MAX_COORDINATES = 12
+#: Crossover probability of the global phase: high, the coordinates interact strongly.
+CROSSOVER = 0.9
+#: Seed of the global phase: the search is deterministic.
+DEFAULT_SEED = 0
 #: Methods accepted by :func:`optimize_control_points`.
 METHODS = ('Nelder-Mead', 'Powell', 'COBYQA')
+#: The local method by default: from the guess and the line (no global phase) COBYQA, after
+#: the global phase Nelder-Mead, which follows the narrow valley the global phase lands in
+#: where COBYQA's quadratic models stall (measured on the paper's example).
+LOCAL_METHOD = 'COBYQA'
+POLISH_METHOD = 'Nelder-Mead'
+#: The name of the global phase in PathDesign.method.
+GLOBAL_METHOD = 'differential evolution'
 #: Initial simplex / step size, as a fraction of the chord length.
 INITIAL_STEP = 0.1
 #: Convergence tolerance on the control points, as a fraction of the chord length.
@@ -79,6 +102,10 @@ TIME_TOL = 1e-5
 #: A full-grid time must beat the guess by this fraction to count as faster (the full grid's
 #: own discretisation error is about 2e-6): a flat valley does not move the answer.
 MIN_IMPROVEMENT = 1e-5
+#: Candidates planned on the full grid at the end, and how far apart (fraction of the chord,
+#: largest coordinate) they must be to count as distinct.
+FULL_GRID_CANDIDATES = 3
+DISTINCT = 0.01
 
 
 @dataclass(frozen=True)
@@ -250,14 +277,16 @@ class DesignOptions:
     box: tuple | None = None       # (lower, upper) corners, base frame, m, for free points
     free_junctions: bool = False   # also move the junctions (points 3, 6, ...) of a composite
     search_grid: int = DEFAULT_SEARCH_GRID
-    method: str = 'COBYQA'
+    method: str | None = None      # of the local runs; None: LOCAL_METHOD or POLISH_METHOD
     max_evaluations: int = DEFAULT_MAX_EVALUATIONS
     from_line: bool = True         # also search from the straight line (or strokes)
     time_limit: float | None = None   # s; None for no limit
+    global_phase: bool = True      # a short differential evolution first (small dimension)
+    seed: int = DEFAULT_SEED       # of the global phase
 
     def validated(self) -> 'DesignOptions':
         """Return self, or raise TppError('invalid_input') naming the bad option."""
-        if self.method not in METHODS:
+        if self.method is not None and self.method not in METHODS:
             raise TppError('invalid_input', f'unknown optimisation method {self.method!r}; '
                            f'choose one of {list(METHODS)}')
         if self.search_grid < MIN_GRID_POINTS or self.max_evaluations < 1:
@@ -319,7 +348,7 @@ def optimize_control_points(robot: RobotModel, points, options: PlanOptions | No
     return PathDesign(points=chosen, cycle_time=chosen_plan.cycle_time, start_points=start,
                       start_cycle_time=start_plan.cycle_time, plan=chosen_plan,
                       start_plan=start_plan, evaluations=search.evaluations,
-                      wall_time=time.perf_counter() - clock, method=design.method,
+                      wall_time=time.perf_counter() - clock, method=search.method_name,
                       search_grid=design.search_grid, grid_points=options.grid_points,
                       search_cycle_time=search_time, message='; '.join(messages),
                       clipped=clipped, history=search.history)
@@ -335,9 +364,10 @@ class _Search:
         self.evaluations = 0
         self.cache = {}
         self.history = []                # (evaluation, best time so far)
+        self.method_name = ''            # what ran, for PathDesign.method
 
     def objective(self, z) -> float:
-        key = tuple(np.round(z, 12))
+        key = _key(z)
         if key in self.cache:
             return self.cache[key]
         limit = self.design.time_limit
@@ -352,46 +382,112 @@ class _Search:
         return value
 
     def run(self, z0: np.ndarray, bounds) -> list:
-        """Minimise from the guess (and the straight start); return the methods' messages."""
+        """Search globally (if the dimension allows), then locally; return the messages.
+
+        With a global phase the local run starts from its best point (or from the guess if
+        that is no better); without one, from the guess and the straight start as before.
+        """
         design = self.design
-        starts = [z0]
-        line = self.layout.encode(self.layout.straight)
-        if design.from_line and not np.allclose(z0, line, atol=POINT_TOL):
-            if bounds is not None:
-                line = np.clip(line, [b[0] for b in bounds], [b[1] for b in bounds])
-            starts.append(line)
         messages = []
-        for k, z in enumerate(starts):
+        method = design.method or LOCAL_METHOD
+        self.method_name = method
+        try:
+            found = self.global_phase(z0, bounds)
+        except _OutOfTime:
+            self.method_name = GLOBAL_METHOD
+            return ['global phase: stopped at the time limit']
+        if found is not None:
+            best = self.cache[_key(found)]
+            messages.append(f'global phase: {self.evaluations} evaluations, best {best:.4f} s '
+                            'on the search grid')
+            starts = [(found, 'the global best') if best < self.reference else (z0, 'the guess')]
+            method = design.method or POLISH_METHOD
+            self.method_name = f'{GLOBAL_METHOD}, then {method}'
+        else:
+            starts = [(z0, 'the guess')]
+            line = self.layout.encode(self.layout.straight)
+            if design.from_line and not np.allclose(z0, line, atol=POINT_TOL):
+                if bounds is not None:
+                    line = np.clip(line, [b[0] for b in bounds], [b[1] for b in bounds])
+                starts.append((line, 'the line'))
+        for k, (z, where) in enumerate(starts):
             budget = (design.max_evaluations - self.evaluations) // (len(starts) - k)
             if budget <= len(z0) + 1:
                 break
-            where = 'the guess' if k == 0 else 'the line'
             try:
-                result = _minimise(self.objective, z, bounds, design.method, budget)
+                result = _minimise(self.objective, z, bounds, method, budget)
             except _OutOfTime:
-                messages.append(f'{design.method} from {where}: stopped at the time limit')
+                messages.append(f'{method} from {where}: stopped at the time limit')
                 break
-            messages.append(f'{design.method} from {where}: {result.message}')
+            messages.append(f'{method} from {where}: {result.message}')
         return messages
+
+    def global_phase(self, z0: np.ndarray, bounds):
+        """Run a short differential evolution in the box around the chord; return its best.
+
+        Returns None (no evaluation spent) when the phase is off, the dimension is above
+        GLOBAL_MAX_COORDINATES or the budget allows fewer than MIN_GENERATIONS generations.
+        The population is a seeded Latin hypercube of POPULATION_PER_COORDINATE x n points in
+        +-GLOBAL_HALF_WIDTH chord lengths around the chord points, cut to the box. The guess
+        is not seeded into it: the best-member strategy would then converge on the guess's
+        basin, which is what the local run from the guess finds anyway.
+        """
+        design = self.design
+        n = len(z0)
+        population = POPULATION_PER_COORDINATE * n
+        generations = int(GLOBAL_SHARE * design.max_evaluations) // population - 1
+        if not design.global_phase or n > GLOBAL_MAX_COORDINATES \
+                or generations < MIN_GENERATIONS:
+            return None
+        lo, hi = np.full(n, -GLOBAL_HALF_WIDTH), np.full(n, GLOBAL_HALF_WIDTH)
+        if bounds is not None:
+            box_lo, box_hi = np.array(bounds).T
+            lo, hi = np.maximum(lo, box_lo), np.minimum(hi, box_hi)
+            far = lo >= hi        # the box lies beyond the global box here: search the box
+            lo[far], hi[far] = box_lo[far], box_hi[far]
+            if (lo >= hi).any():  # a flat box: nothing to search globally in that coordinate
+                return None
+        sample = qmc.LatinHypercube(n, rng=np.random.default_rng(design.seed)).random(population)
+        result = differential_evolution(self.objective, list(zip(lo, hi)), maxiter=generations,
+                                        init=lo + (hi - lo) * sample, polish=False, tol=0.0,
+                                        mutation=(0.5, 1.0), recombination=CROSSOVER,
+                                        rng=np.random.default_rng(design.seed))
+        return result.x
+
+
+def _key(z) -> tuple:
+    """Return the cache key of a point (rounded: the same point, the same key)."""
+    return tuple(np.round(z, 12))
 
 
 def _best_on_full_grid(robot, layout, search: _Search, start_plan, start, options):
     """Plan the best few distinct candidates (by the coarse time) on the full grid.
 
-    The first that plans wins if it is faster than the guess by MIN_IMPROVEMENT; otherwise
-    the guess stays. Returns (plan, points, search time).
+    Up to FULL_GRID_CANDIDATES candidates, each at least DISTINCT apart (chord fractions,
+    largest coordinate) from the ones before, are planned; the fastest that plans wins if it
+    beats the guess by MIN_IMPROVEMENT (the coarse grid can misjudge a path, e.g. one with a
+    handle almost on an end point). Otherwise the guess stays. Returns (plan, points, search
+    time).
     """
     ranked = sorted((v, k) for k, v in search.cache.items() if v < search.reference)
-    for value, key in ranked[:3]:
-        candidate = layout.decode(np.array(key))
+    chosen = []
+    for value, key in ranked:
+        z = np.array(key)
+        if all(np.abs(z - other).max() > DISTINCT for _, other in chosen):
+            chosen.append((value, z))
+            if len(chosen) == FULL_GRID_CANDIDATES:
+                break
+    best = (start_plan, start, search.reference)
+    for value, z in chosen:
+        candidate = layout.decode(z)
         try:
             plan = plan_path(robot, candidate, options)
         except TppError:
             continue
-        if plan.cycle_time < start_plan.cycle_time * (1.0 - MIN_IMPROVEMENT):
-            return plan, candidate, value
-        break
-    return start_plan, start, search.reference
+        if plan.cycle_time < min(start_plan.cycle_time * (1.0 - MIN_IMPROVEMENT),
+                                 best[0].cycle_time):
+            best = (plan, candidate, value)
+    return best
 
 
 class _OutOfTime(Exception):
