@@ -21,7 +21,8 @@ from tpp_ros import paper
 from tpp_ros.errors import TppError
 from tpp_ros.path import BezierPath
 from tpp_ros.path_design import DEFAULT_MAX_EVALUATIONS, DesignOptions, \
-    GLOBAL_MAX_COORDINATES, optimize_control_points, search_cycle_time, search_objective
+    GLOBAL_MAX_COORDINATES, LOCAL_MAX_EVALUATIONS, optimize_control_points, \
+    search_cycle_time, search_objective
 from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, plan_path, \
     plan_request, PlanOptions
 from tpp_ros.reference import lagrange_euler
@@ -293,14 +294,19 @@ def test_global_phase_keeps_to_the_box():
     assert paper_design().cycle_time < design.cycle_time < design.start_cycle_time
 
 
-def test_composite_bezier_stays_smooth():
-    """A smooth 2-piece Bezier (the paper's, split at u = 1/2) keeps its junction smooth."""
+def split_paper_bezier():
+    """Return the paper's Bezier split at u = 1/2: a smooth composite of 7 points."""
     r = paper.CONTROL_POINTS
     a, b = (r[0] + r[1]) / 2, (r[1] + r[2]) / 2
     c = (r[2] + r[3]) / 2
     d, e = (a + b) / 2, (b + c) / 2
     m = (d + e) / 2
-    points = np.array([r[0], a, d, m, e, c, r[3]])
+    return np.array([r[0], a, d, m, e, c, r[3]])
+
+
+def test_composite_bezier_stays_smooth():
+    """A smooth 2-piece Bezier (the paper's, split at u = 1/2) keeps its junction smooth."""
+    points = split_paper_bezier()
     design = optimize(ROBOT, points, max_evaluations=70, from_line=False)
     assert design.start_cycle_time == pytest.approx(full_time(_key(paper.CONTROL_POINTS)),
                                                     rel=1e-4)
@@ -407,14 +413,15 @@ def test_zigzag_keeps_its_junctions_by_default():
 
 
 def test_no_global_phase_above_its_dimension():
-    """A composite path with more free coordinates than GLOBAL_MAX_COORDINATES: local only."""
-    guess = zigzag(2)                 # 4 free handles, 12 coordinates: at the limit
-    assert 3 * 4 == GLOBAL_MAX_COORDINATES
-    design = optimize(ROBOT, guess, free_junctions=True, grid_points=200, search_grid=40,
-                      max_evaluations=300, from_line=False)
-    assert 'global phase' not in design.message       # 5 free points, 15 coordinates
-    assert design.cycle_time < design.start_cycle_time
-    np.testing.assert_array_equal(design.points[[0, -1]], guess[[0, -1]])
+    """Above GLOBAL_MAX_COORDINATES free coordinates: the local runs only, their budget."""
+    points = split_paper_bezier()       # points 1, 2, 5 free (4 tied to 2): 9 coordinates
+    assert GLOBAL_MAX_COORDINATES == 6
+    design = optimize(ROBOT, points, grid_points=200, search_grid=40)
+    assert 'global phase' not in design.message
+    assert design.method == 'COBYQA'
+    assert 'from the guess' in design.message and 'from the line' in design.message
+    assert 0 < design.evaluations <= LOCAL_MAX_EVALUATIONS
+    assert design.cycle_time < 0.95 * design.start_cycle_time
 
 
 def test_zigzag_junctions_move_only_when_freed():

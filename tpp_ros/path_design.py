@@ -67,8 +67,10 @@ from tpp_ros.robot.model import RobotModel
 
 #: Grid intervals of the objective during the search.
 DEFAULT_SEARCH_GRID = 150
-#: Objective evaluations allowed in the search (about 3-4 ms each on the paper's example).
+#: Objective evaluations allowed in the search (about 3-4 ms each on the paper's example):
+#: with the global phase, and without it (more free coordinates than it takes).
 DEFAULT_MAX_EVALUATIONS = 450
+LOCAL_MAX_EVALUATIONS = 240
 #: Share of the evaluations the global phase may use (the local runs get the rest).
 GLOBAL_SHARE = 0.5
 #: Half-width of the global phase's box around the chord points, as a fraction of the chord.
@@ -77,9 +79,11 @@ GLOBAL_HALF_WIDTH = 0.4
 #: make the phase worth its evaluations (below that the budget goes to the local runs).
 POPULATION_PER_COORDINATE = 3
 MIN_GENERATIONS = 5
-#: The global phase runs only up to this many free coordinates (four free points): beyond,
-#: a population that covers the box costs more than the whole budget.
-GLOBAL_MAX_COORDINATES = 12
+#: The global phase runs only up to this many free coordinates (the two inner points of a
+#: single cubic): the population grows with the dimension and so do the generations it
+#: needs, and within the budget it was no better than the local runs on a composite path
+#: of 9 coordinates (see benchmarks/bench_optimize.py).
+GLOBAL_MAX_COORDINATES = 6
 #: Crossover probability of the global phase: high, the coordinates interact strongly.
 CROSSOVER = 0.9
 #: Seed of the global phase: the search is deterministic.
@@ -278,7 +282,7 @@ class DesignOptions:
     free_junctions: bool = False   # also move the junctions (points 3, 6, ...) of a composite
     search_grid: int = DEFAULT_SEARCH_GRID
     method: str | None = None      # of the local runs; None: LOCAL_METHOD or POLISH_METHOD
-    max_evaluations: int = DEFAULT_MAX_EVALUATIONS
+    max_evaluations: int | None = None   # None: DEFAULT_ or LOCAL_MAX_EVALUATIONS
     from_line: bool = True         # also search from the straight line (or strokes)
     time_limit: float | None = None   # s; None for no limit
     global_phase: bool = True      # a short differential evolution first (small dimension)
@@ -289,7 +293,8 @@ class DesignOptions:
         if self.method is not None and self.method not in METHODS:
             raise TppError('invalid_input', f'unknown optimisation method {self.method!r}; '
                            f'choose one of {list(METHODS)}')
-        if self.search_grid < MIN_GRID_POINTS or self.max_evaluations < 1:
+        if self.search_grid < MIN_GRID_POINTS or (self.max_evaluations is not None
+                                                  and self.max_evaluations < 1):
             raise TppError('invalid_input', f'search_grid must be >= {MIN_GRID_POINTS}, '
                            'max_evaluations >= 1')
         return self
@@ -365,6 +370,7 @@ class _Search:
         self.cache = {}
         self.history = []                # (evaluation, best time so far)
         self.method_name = ''            # what ran, for PathDesign.method
+        self.budget = 0                  # evaluations allowed (DesignOptions or the default)
 
     def objective(self, z) -> float:
         key = _key(z)
@@ -384,26 +390,35 @@ class _Search:
     def run(self, z0: np.ndarray, bounds) -> list:
         """Search globally (if the dimension allows), then locally; return the messages.
 
-        With a global phase the local run starts from its best point (or from the guess if
-        that is no better); without one, from the guess and the straight start as before.
+        With a global phase the local run (POLISH_METHOD unless ``design.method``) starts
+        from its best point; without one, or if that is no better than the guess, the local
+        runs (LOCAL_METHOD unless ``design.method``) start from the guess and the straight
+        start and share the evaluations left.
         """
         design = self.design
+        wants_global = design.global_phase and len(z0) <= GLOBAL_MAX_COORDINATES
+        self.budget = design.max_evaluations or (DEFAULT_MAX_EVALUATIONS if wants_global
+                                                 else LOCAL_MAX_EVALUATIONS)
         messages = []
-        method = design.method or LOCAL_METHOD
-        self.method_name = method
-        try:
-            found = self.global_phase(z0, bounds)
-        except _OutOfTime:
-            self.method_name = GLOBAL_METHOD
-            return ['global phase: stopped at the time limit']
+        found = None
+        if wants_global:
+            try:
+                found = self.global_phase(z0, bounds)
+            except _OutOfTime:
+                self.method_name = GLOBAL_METHOD
+                return ['global phase: stopped at the time limit']
         if found is not None:
             best = self.cache[_key(found)]
             messages.append(f'global phase: {self.evaluations} evaluations, best {best:.4f} s '
                             'on the search grid')
-            starts = [(found, 'the global best') if best < self.reference else (z0, 'the guess')]
+        if found is not None and best < self.reference:
             method = design.method or POLISH_METHOD
             self.method_name = f'{GLOBAL_METHOD}, then {method}'
+            starts = [(found, 'the global best')]
         else:
+            method = self.method_name = design.method or LOCAL_METHOD
+            if found is not None:
+                self.method_name = f'{GLOBAL_METHOD}, then {method}'
             starts = [(z0, 'the guess')]
             line = self.layout.encode(self.layout.straight)
             if design.from_line and not np.allclose(z0, line, atol=POINT_TOL):
@@ -411,7 +426,7 @@ class _Search:
                     line = np.clip(line, [b[0] for b in bounds], [b[1] for b in bounds])
                 starts.append((line, 'the line'))
         for k, (z, where) in enumerate(starts):
-            budget = (design.max_evaluations - self.evaluations) // (len(starts) - k)
+            budget = (self.budget - self.evaluations) // (len(starts) - k)
             if budget <= len(z0) + 1:
                 break
             try:
@@ -425,19 +440,17 @@ class _Search:
     def global_phase(self, z0: np.ndarray, bounds):
         """Run a short differential evolution in the box around the chord; return its best.
 
-        Returns None (no evaluation spent) when the phase is off, the dimension is above
-        GLOBAL_MAX_COORDINATES or the budget allows fewer than MIN_GENERATIONS generations.
-        The population is a seeded Latin hypercube of POPULATION_PER_COORDINATE x n points in
-        +-GLOBAL_HALF_WIDTH chord lengths around the chord points, cut to the box. The guess
-        is not seeded into it: the best-member strategy would then converge on the guess's
-        basin, which is what the local run from the guess finds anyway.
+        Returns None (no evaluation spent) when the budget allows fewer than MIN_GENERATIONS
+        generations or the box is flat in a coordinate. The population is a seeded Latin
+        hypercube of POPULATION_PER_COORDINATE x n points in +-GLOBAL_HALF_WIDTH chord
+        lengths around the chord points, cut to the box; it gets GLOBAL_SHARE of the budget.
+        The guess is not put into it: the best-member strategy would then converge on the
+        guess's basin, which is what the local run from the guess finds anyway.
         """
-        design = self.design
         n = len(z0)
         population = POPULATION_PER_COORDINATE * n
-        generations = int(GLOBAL_SHARE * design.max_evaluations) // population - 1
-        if not design.global_phase or n > GLOBAL_MAX_COORDINATES \
-                or generations < MIN_GENERATIONS:
+        generations = int(GLOBAL_SHARE * self.budget) // population - 1
+        if generations < MIN_GENERATIONS:
             return None
         lo, hi = np.full(n, -GLOBAL_HALF_WIDTH), np.full(n, GLOBAL_HALF_WIDTH)
         if bounds is not None:
@@ -447,11 +460,12 @@ class _Search:
             lo[far], hi[far] = box_lo[far], box_hi[far]
             if (lo >= hi).any():  # a flat box: nothing to search globally in that coordinate
                 return None
-        sample = qmc.LatinHypercube(n, rng=np.random.default_rng(design.seed)).random(population)
+        seed = self.design.seed
+        sample = qmc.LatinHypercube(n, rng=np.random.default_rng(seed)).random(population)
         result = differential_evolution(self.objective, list(zip(lo, hi)), maxiter=generations,
                                         init=lo + (hi - lo) * sample, polish=False, tol=0.0,
                                         mutation=(0.5, 1.0), recombination=CROSSOVER,
-                                        rng=np.random.default_rng(design.seed))
+                                        rng=np.random.default_rng(seed))
         return result.x
 
 
