@@ -13,7 +13,7 @@ is least, subject to
 
 **Objective.** The cycle time of a candidate is the phase-plane optimum on a coarse grid
 (``search_grid`` intervals, without the planner's refinement rounds and without sampling
-the trajectory: about 5 ms), which ranks candidates like the full grid does (the cycle time
+the trajectory: about 3 ms), which ranks candidates like the full grid does (the cycle time
 converges as h^2: on the paper's example the 150-interval times of the Bezier, the line and
 the optimum are within 1e-4 relative of the 1000-interval ones, far below the differences
 the search resolves; ``test/test_path_design.py`` checks the ranking). The answer is planned
@@ -22,20 +22,34 @@ again by :func:`tpp_ros.planner.plan_path` on the full grid and its time reporte
 **Method.** The objective is noise-free but not smooth: it has kinks wherever the set of
 saturated joints or the switching structure of the profile changes, and it is undefined
 (infeasible) outside the reachable, in-limits region. Finite-difference gradients across the
-kinks mislead gradient methods, so a derivative-free method is used: COBYQA
-(``scipy.optimize.minimize(method='COBYQA', bounds=...)``, Powell's trust-region method on
-quadratic interpolation models; it honours the box bounds exactly and needs few
-evaluations), started from the guess and from the straight line, with an initial trust
-region of 10 % of the chord and a final one of 0.03 %. The landscape has several local
-minima (on the paper's example, 0.593 s to 0.61 s); the two starts find a deeper one more
-often than either alone. On the paper's example, with the default budget of 240 evaluations
-over the two starts, COBYQA reached 0.5974 s, bounded Nelder-Mead 0.6018 s and Powell
-0.6039 s (``method='Nelder-Mead'`` and ``'Powell'`` are accepted as well); Nelder-Mead with
-400-500 evaluations reached 0.595-0.597 s there, but stalled at 0.76 s on the test case
-``random_zero_inertia`` (start 1.17 s), where COBYQA found 0.31 s. COBYQA costs about 2 ms
-of its own per evaluation, Nelder-Mead nothing. A differential-evolution run of 5500
-evaluations (20 s) found 0.5931 s on the paper's example. The answer is a good
-local optimum, not a certified global one. Infeasible candidates get a finite penalty,
+kinks mislead gradient methods, so derivative-free methods are used. The landscape has
+several local minima, one per pattern of saturated joints (on the paper's example 0.593 s
+to 0.61 s: joints 2 and 1 take turns at their torque limits), and the deepest lies in a
+narrow, kinked valley: local runs from the guess or the line stop at 0.597-0.604 s there.
+So, for a single cubic (6 free coordinates, GLOBAL_MAX_COORDINATES), a short global phase
+comes first: ``scipy.optimize.differential_evolution`` (best/1/bin, crossover 0.9, dithered
+mutation 0.5-1), seeded (``DesignOptions.seed``: the result is deterministic), a Latin
+hypercube population of 18 in +-0.4 chord lengths around the chord points (cut to the box),
+half of the default 450 evaluations (11 generations); then Nelder-Mead (adaptive, initial
+simplex 10 % of the chord) from its best point with the other half: it follows the valley
+where COBYQA's quadratic models stall (from the same points COBYQA stopped 0.2-0.4 % short).
+On the paper's example this reaches 0.5931 s, what a differential evolution of 5500
+evaluations (20 s) found; from the straight line as the guess as well (the global phase
+does not start from the guess). It depends on the seed: with seeds 0-11, 5 reach 0.5931-
+0.5934 s and 7 stop in the next basins, 0.597-0.602 s (benchmarks/bench_optimize.py
+``--seeds``); a longer phase is more reliable (600 evaluations: 6 of 8 seeds; 900: 7 of 8)
+but over the 2 s aimed at. With more free coordinates (composite paths) the population and
+the generations it needs grow with the dimension beyond the budget, and there the search is
+local as before: COBYQA (``scipy.optimize.minimize(method='COBYQA', bounds=...)``, Powell's
+trust-region method on quadratic interpolation models; it honours the box bounds exactly)
+from the guess and from the straight line, 240 evaluations shared, initial trust region 10 %
+of the chord, final 0.03 %; on the paper's Bezier that local search alone reached 0.5974 s
+(bounded Nelder-Mead 0.6018 s, Powell 0.6039 s; Nelder-Mead from the guess stalled at 0.76 s
+on the test case ``random_zero_inertia`` where COBYQA found 0.31 s). ``DesignOptions.method``
+sets the local method of both cases. The answer is a good local optimum, not a certified
+global one. The best few distinct candidates (by the search time) are planned on the full
+grid and the fastest that plans is kept: the coarse grid can misjudge a path (a handle
+almost on an end point, say). Infeasible candidates get a finite penalty,
 ``start time x (2 + fraction of the path beyond the failure)``, worse than every feasible
 point but graded, so that the search is pulled back towards feasibility instead of seeing a
 wall of inf.
@@ -313,8 +327,12 @@ def optimize_control_points(robot: RobotModel, points, options: PlanOptions | No
     base frame, m, for the free control points (the guess is clipped into it; ``clipped`` in
     the result says whether that moved it; fixed points outside the box are refused); the
     search runs on ``search_grid`` intervals with at most ``max_evaluations`` objective
-    evaluations, from the guess and, if ``from_line``, from the straight line (unless the
-    guess is the line; with fixed junctions, from straight strokes between them);
+    evaluations (None: DEFAULT_MAX_EVALUATIONS with the global phase, LOCAL_MAX_EVALUATIONS
+    without); with at most GLOBAL_MAX_COORDINATES free coordinates and ``global_phase``, a
+    seeded (``seed``) differential evolution first and Nelder-Mead from its best (unless
+    ``method``); otherwise, or if that best is no faster than the guess, local runs (COBYQA
+    unless ``method``) from the guess and, if ``from_line``, from the straight line (unless
+    the guess is the line; with fixed junctions, from straight strokes between them);
     ``time_limit`` stops the search after that many seconds (the best point so far is
     taken; the result then depends on the machine's speed). The answer and the guess are
     planned with ``options`` and the answer is never slower there than the guess (if the
