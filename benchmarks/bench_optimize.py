@@ -93,7 +93,7 @@ def main(argv=None) -> None:
           f'{"evals":>5} {"wall s":>6} {"CPU s":>6}  method')
     for name, (points, design) in CASES.items():
         result, wall, cpu = run(robot, points, design, args.repeat)
-        gap = (f'{result.cycle_time / GLOBAL_BEST - 1:+.2%}' if len(points) <= 4 else '')
+        gap = (f'{result.cycle_time / GLOBAL_BEST - 1:+.3%}' if len(points) <= 4 else '')
         print(f'{name:>24} {len(result.points):>6} {result.start_cycle_time:>8.4f} '
               f'{result.cycle_time:>9.4f} {gap:>9} {result.evaluations:>5} {wall:>6.2f} '
               f'{cpu:>6.2f}  {result.method}')

@@ -32,7 +32,7 @@ mutation 0.5-1), seeded (``DesignOptions.seed``: the result is deterministic), a
 hypercube population of 18 in +-0.4 chord lengths around the chord points (cut to the box),
 half of the default 450 evaluations (11 generations); then Nelder-Mead (adaptive, initial
 simplex 10 % of the chord) from its best point with the other half: it follows the valley
-where COBYQA's quadratic models stall (from the same points COBYQA stopped 0.2-0.4 % short).
+where COBYQA's quadratic models stall (from the same points COBYQA stopped 0.3-0.4 % short).
 On the paper's example this reaches 0.5931 s, what a differential evolution of 5500
 evaluations (20 s) found; from the straight line as the guess as well (the global phase
 does not start from the guess). It depends on the seed: with seeds 0-11, 5 reach 0.5931-
