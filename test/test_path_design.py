@@ -67,7 +67,7 @@ def test_paper_optimum_beats_the_bezier_and_the_line():
     line = full_time(_key(paper.CONTROL_POINTS[[0, 3]]))
     assert design.start_cycle_time == pytest.approx(bezier, rel=1e-12)
     assert design.cycle_time <= design.start_cycle_time
-    # Not only no slower: clearly faster than both (0.660 s and 0.681 s; found 0.5931 s).
+    # Not only no slower: clearly faster than both (0.660 s and 0.681 s; found 0.5932 s).
     assert design.cycle_time < 0.95 * bezier
     assert design.cycle_time < 0.95 * line
     # The time reported is the full-grid plan of the returned points.

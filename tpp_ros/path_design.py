@@ -30,20 +30,21 @@ So, for a single cubic (6 free coordinates, GLOBAL_MAX_COORDINATES), a short glo
 comes first: ``scipy.optimize.differential_evolution`` (best/1/bin, crossover 0.9, dithered
 mutation 0.5-1), seeded (``DesignOptions.seed``: the result is deterministic), a Latin
 hypercube population of 18 in +-0.4 chord lengths around the chord points (cut to the box),
-half of the default 450 evaluations (11 generations); then Nelder-Mead (adaptive, initial
+half of the default 400 evaluations (10 generations); then Nelder-Mead (adaptive, initial
 simplex 10 % of the chord) from its best point with the other half: it follows the valley
 where COBYQA's quadratic models stall (from the same points COBYQA stopped 0.3-0.4 % short).
-On the paper's example this reaches 0.5931 s, what a differential evolution of 5500
-evaluations (20 s) found; from the straight line as the guess as well (the global phase
-does not start from the guess). It depends on the seed: with seeds 0-11, 5 reach 0.5931-
-0.5934 s and 7 stop in the next basins, 0.597-0.602 s (benchmarks/bench_optimize.py
-``--seeds``); a longer phase is more reliable (600 evaluations: 6 of 8 seeds; 900: 7 of 8)
-but over the 2 s aimed at. With more free coordinates (composite paths) the population and
-the generations it needs grow with the dimension beyond the budget, and there the search is
-local as before: COBYQA (``scipy.optimize.minimize(method='COBYQA', bounds=...)``, Powell's
-trust-region method on quadratic interpolation models; it honours the box bounds exactly)
-from the guess and from the straight line, 240 evaluations shared, initial trust region 10 %
-of the chord, final 0.03 %; on the paper's Bezier that local search alone reached 0.5974 s
+On the paper's example this reaches 0.5932 s, 0.02 % above the 0.5931 s a differential
+evolution of 5500 evaluations (20 s) found; from the straight line as the guess as well (the
+global phase does not start from the guess). It depends on the seed: with seeds 0-11, 3
+reach 0.5931-0.5933 s and 9 stop in the next basins, 0.597-0.602 s (benchmarks/
+bench_optimize.py ``--seeds``); longer phases are more reliable (450 evaluations: 5 of 12
+seeds; 600: 6 of 8; 900: 7 of 8) but at or over the 2 s aimed at. With more free
+coordinates (composite paths) the population and the generations it needs grow with the
+dimension beyond the budget, and there the search is local as before: COBYQA
+(``scipy.optimize.minimize(method='COBYQA', bounds=...)``, Powell's trust-region method
+on quadratic interpolation models; it honours the box bounds exactly) from the guess and
+from the straight line, 240 evaluations shared, initial trust region 10 % of the chord,
+final 0.03 %; on the paper's Bezier that local search alone reached 0.5974 s
 (bounded Nelder-Mead 0.6018 s, Powell 0.6039 s; Nelder-Mead from the guess stalled at 0.76 s
 on the test case ``random_zero_inertia`` where COBYQA found 0.31 s). ``DesignOptions.method``
 sets the local method of both cases. The answer is a good local optimum, not a certified
@@ -83,7 +84,7 @@ from tpp_ros.robot.model import RobotModel
 DEFAULT_SEARCH_GRID = 150
 #: Objective evaluations allowed in the search (about 3-4 ms each on the paper's example):
 #: with the global phase, and without it (more free coordinates than it takes).
-DEFAULT_MAX_EVALUATIONS = 450
+DEFAULT_MAX_EVALUATIONS = 400
 LOCAL_MAX_EVALUATIONS = 240
 #: Share of the evaluations the global phase may use (the local runs get the rest).
 GLOBAL_SHARE = 0.5
