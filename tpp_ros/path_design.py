@@ -13,7 +13,7 @@ is least, subject to
 
 **Objective.** The cycle time of a candidate is the phase-plane optimum on a coarse grid
 (``search_grid`` intervals, without the planner's refinement rounds and without sampling
-the trajectory: about 5 ms), which ranks candidates like the full grid does (the cycle time
+the trajectory: about 3 ms), which ranks candidates like the full grid does (the cycle time
 converges as h^2: on the paper's example the 150-interval times of the Bezier, the line and
 the optimum are within 1e-4 relative of the 1000-interval ones, far below the differences
 the search resolves; ``test/test_path_design.py`` checks the ranking). The answer is planned
@@ -22,20 +22,35 @@ again by :func:`tpp_ros.planner.plan_path` on the full grid and its time reporte
 **Method.** The objective is noise-free but not smooth: it has kinks wherever the set of
 saturated joints or the switching structure of the profile changes, and it is undefined
 (infeasible) outside the reachable, in-limits region. Finite-difference gradients across the
-kinks mislead gradient methods, so a derivative-free method is used: COBYQA
-(``scipy.optimize.minimize(method='COBYQA', bounds=...)``, Powell's trust-region method on
-quadratic interpolation models; it honours the box bounds exactly and needs few
-evaluations), started from the guess and from the straight line, with an initial trust
-region of 10 % of the chord and a final one of 0.03 %. The landscape has several local
-minima (on the paper's example, 0.593 s to 0.61 s); the two starts find a deeper one more
-often than either alone. On the paper's example, with the default budget of 240 evaluations
-over the two starts, COBYQA reached 0.5974 s, bounded Nelder-Mead 0.6018 s and Powell
-0.6039 s (``method='Nelder-Mead'`` and ``'Powell'`` are accepted as well); Nelder-Mead with
-400-500 evaluations reached 0.595-0.597 s there, but stalled at 0.76 s on the test case
-``random_zero_inertia`` (start 1.17 s), where COBYQA found 0.31 s. COBYQA costs about 2 ms
-of its own per evaluation, Nelder-Mead nothing. A differential-evolution run of 5500
-evaluations (20 s) found 0.5931 s on the paper's example. The answer is a good
-local optimum, not a certified global one. Infeasible candidates get a finite penalty,
+kinks mislead gradient methods, so derivative-free methods are used. The landscape has
+several local minima, one per pattern of saturated joints (on the paper's example 0.593 s
+to 0.61 s: joints 2 and 1 take turns at their torque limits), and the deepest lies in a
+narrow, kinked valley: local runs from the guess or the line stop at 0.597-0.604 s there.
+So, for a single cubic (6 free coordinates, GLOBAL_MAX_COORDINATES), a short global phase
+comes first: ``scipy.optimize.differential_evolution`` (best/1/bin, crossover 0.9, dithered
+mutation 0.5-1), seeded (``DesignOptions.seed``: the result is deterministic), a Latin
+hypercube population of 18 in +-0.4 chord lengths around the chord points (cut to the box),
+half of the default 400 evaluations (10 generations); then Nelder-Mead (adaptive, initial
+simplex 10 % of the chord) from its best point with the other half: it follows the valley
+where COBYQA's quadratic models stall (from the same points COBYQA stopped 0.3-0.4 % short).
+On the paper's example this reaches 0.5932 s, 0.02 % above the 0.5931 s a differential
+evolution of 5500 evaluations (20 s) found; from the straight line as the guess as well (the
+global phase does not start from the guess). It depends on the seed: with seeds 0-11, 3
+reach 0.5931-0.5933 s and 9 stop in the next basins, 0.597-0.602 s (benchmarks/
+bench_optimize.py ``--seeds``); longer phases are more reliable (450 evaluations: 5 of 12
+seeds; 600: 6 of 8; 900: 7 of 8) but at or over the 2 s aimed at. With more free
+coordinates (composite paths) the population and the generations it needs grow with the
+dimension beyond the budget, and there the search is local as before: COBYQA
+(``scipy.optimize.minimize(method='COBYQA', bounds=...)``, Powell's trust-region method
+on quadratic interpolation models; it honours the box bounds exactly) from the guess and
+from the straight line, 240 evaluations shared, initial trust region 10 % of the chord,
+final 0.03 %; on the paper's Bezier that local search alone reached 0.5974 s
+(bounded Nelder-Mead 0.6018 s, Powell 0.6039 s; Nelder-Mead from the guess stalled at 0.76 s
+on the test case ``random_zero_inertia`` where COBYQA found 0.31 s). ``DesignOptions.method``
+sets the local method of both cases. The answer is a good local optimum, not a certified
+global one. The best few distinct candidates (by the search time) are planned on the full
+grid and the fastest that plans is kept: the coarse grid can misjudge a path (a handle
+almost on an end point, say). Infeasible candidates get a finite penalty,
 ``start time x (2 + fraction of the path beyond the failure)``, worse than every feasible
 point but graded, so that the search is pulled back towards feasibility instead of seeing a
 wall of inf.
@@ -57,7 +72,8 @@ from dataclasses import dataclass, field, replace
 import time
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import differential_evolution, minimize
+from scipy.stats import qmc
 
 from tpp_ros.errors import TppError
 from tpp_ros.path import path_from_points
@@ -66,10 +82,36 @@ from tpp_ros.robot.model import RobotModel
 
 #: Grid intervals of the objective during the search.
 DEFAULT_SEARCH_GRID = 150
-#: Objective evaluations allowed in the search (about 5 ms each on the paper's example).
-DEFAULT_MAX_EVALUATIONS = 240
+#: Objective evaluations allowed in the search (about 3-4 ms each on the paper's example):
+#: with the global phase, and without it (more free coordinates than it takes).
+DEFAULT_MAX_EVALUATIONS = 400
+LOCAL_MAX_EVALUATIONS = 240
+#: Share of the evaluations the global phase may use (the local runs get the rest).
+GLOBAL_SHARE = 0.5
+#: Half-width of the global phase's box around the chord points, as a fraction of the chord.
+GLOBAL_HALF_WIDTH = 0.4
+#: Global-phase population per free coordinate, and the least number of generations that
+#: make the phase worth its evaluations (below that the budget goes to the local runs).
+POPULATION_PER_COORDINATE = 3
+MIN_GENERATIONS = 5
+#: The global phase runs only up to this many free coordinates (the two inner points of a
+#: single cubic): the population grows with the dimension and so do the generations it
+#: needs, and within the budget it was no better than the local runs on a composite path
+#: of 9 coordinates (see benchmarks/bench_optimize.py).
+GLOBAL_MAX_COORDINATES = 6
+#: Crossover probability of the global phase: high, the coordinates interact strongly.
+CROSSOVER = 0.9
+#: Seed of the global phase: the search is deterministic.
+DEFAULT_SEED = 0
 #: Methods accepted by :func:`optimize_control_points`.
 METHODS = ('Nelder-Mead', 'Powell', 'COBYQA')
+#: The local method by default: from the guess and the line (no global phase) COBYQA, after
+#: the global phase Nelder-Mead, which follows the narrow valley the global phase lands in
+#: where COBYQA's quadratic models stall (measured on the paper's example).
+LOCAL_METHOD = 'COBYQA'
+POLISH_METHOD = 'Nelder-Mead'
+#: The name of the global phase in PathDesign.method.
+GLOBAL_METHOD = 'differential evolution'
 #: Initial simplex / step size, as a fraction of the chord length.
 INITIAL_STEP = 0.1
 #: Convergence tolerance on the control points, as a fraction of the chord length.
@@ -79,6 +121,10 @@ TIME_TOL = 1e-5
 #: A full-grid time must beat the guess by this fraction to count as faster (the full grid's
 #: own discretisation error is about 2e-6): a flat valley does not move the answer.
 MIN_IMPROVEMENT = 1e-5
+#: Candidates planned on the full grid at the end, and how far apart (fraction of the chord,
+#: largest coordinate) they must be to count as distinct.
+FULL_GRID_CANDIDATES = 3
+DISTINCT = 0.01
 
 
 @dataclass(frozen=True)
@@ -250,17 +296,20 @@ class DesignOptions:
     box: tuple | None = None       # (lower, upper) corners, base frame, m, for free points
     free_junctions: bool = False   # also move the junctions (points 3, 6, ...) of a composite
     search_grid: int = DEFAULT_SEARCH_GRID
-    method: str = 'COBYQA'
-    max_evaluations: int = DEFAULT_MAX_EVALUATIONS
+    method: str | None = None      # of the local runs; None: LOCAL_METHOD or POLISH_METHOD
+    max_evaluations: int | None = None   # None: DEFAULT_ or LOCAL_MAX_EVALUATIONS
     from_line: bool = True         # also search from the straight line (or strokes)
     time_limit: float | None = None   # s; None for no limit
+    global_phase: bool = True      # a short differential evolution first (small dimension)
+    seed: int = DEFAULT_SEED       # of the global phase
 
     def validated(self) -> 'DesignOptions':
         """Return self, or raise TppError('invalid_input') naming the bad option."""
-        if self.method not in METHODS:
+        if self.method is not None and self.method not in METHODS:
             raise TppError('invalid_input', f'unknown optimisation method {self.method!r}; '
                            f'choose one of {list(METHODS)}')
-        if self.search_grid < MIN_GRID_POINTS or self.max_evaluations < 1:
+        if self.search_grid < MIN_GRID_POINTS or (self.max_evaluations is not None
+                                                  and self.max_evaluations < 1):
             raise TppError('invalid_input', f'search_grid must be >= {MIN_GRID_POINTS}, '
                            'max_evaluations >= 1')
         return self
@@ -279,8 +328,12 @@ def optimize_control_points(robot: RobotModel, points, options: PlanOptions | No
     base frame, m, for the free control points (the guess is clipped into it; ``clipped`` in
     the result says whether that moved it; fixed points outside the box are refused); the
     search runs on ``search_grid`` intervals with at most ``max_evaluations`` objective
-    evaluations, from the guess and, if ``from_line``, from the straight line (unless the
-    guess is the line; with fixed junctions, from straight strokes between them);
+    evaluations (None: DEFAULT_MAX_EVALUATIONS with the global phase, LOCAL_MAX_EVALUATIONS
+    without); with at most GLOBAL_MAX_COORDINATES free coordinates and ``global_phase``, a
+    seeded (``seed``) differential evolution first and Nelder-Mead from its best (unless
+    ``method``); otherwise, or if that best is no faster than the guess, local runs (COBYQA
+    unless ``method``) from the guess and, if ``from_line``, from the straight line (unless
+    the guess is the line; with fixed junctions, from straight strokes between them);
     ``time_limit`` stops the search after that many seconds (the best point so far is
     taken; the result then depends on the machine's speed). The answer and the guess are
     planned with ``options`` and the answer is never slower there than the guess (if the
@@ -319,7 +372,7 @@ def optimize_control_points(robot: RobotModel, points, options: PlanOptions | No
     return PathDesign(points=chosen, cycle_time=chosen_plan.cycle_time, start_points=start,
                       start_cycle_time=start_plan.cycle_time, plan=chosen_plan,
                       start_plan=start_plan, evaluations=search.evaluations,
-                      wall_time=time.perf_counter() - clock, method=design.method,
+                      wall_time=time.perf_counter() - clock, method=search.method_name,
                       search_grid=design.search_grid, grid_points=options.grid_points,
                       search_cycle_time=search_time, message='; '.join(messages),
                       clipped=clipped, history=search.history)
@@ -335,9 +388,11 @@ class _Search:
         self.evaluations = 0
         self.cache = {}
         self.history = []                # (evaluation, best time so far)
+        self.method_name = ''            # what ran, for PathDesign.method
+        self.budget = 0                  # evaluations allowed (DesignOptions or the default)
 
     def objective(self, z) -> float:
-        key = tuple(np.round(z, 12))
+        key = _key(z)
         if key in self.cache:
             return self.cache[key]
         limit = self.design.time_limit
@@ -352,46 +407,120 @@ class _Search:
         return value
 
     def run(self, z0: np.ndarray, bounds) -> list:
-        """Minimise from the guess (and the straight start); return the methods' messages."""
+        """Search globally (if the dimension allows), then locally; return the messages.
+
+        With a global phase the local run (POLISH_METHOD unless ``design.method``) starts
+        from its best point; without one, or if that is no better than the guess, the local
+        runs (LOCAL_METHOD unless ``design.method``) start from the guess and the straight
+        start and share the evaluations left.
+        """
         design = self.design
-        starts = [z0]
-        line = self.layout.encode(self.layout.straight)
-        if design.from_line and not np.allclose(z0, line, atol=POINT_TOL):
-            if bounds is not None:
-                line = np.clip(line, [b[0] for b in bounds], [b[1] for b in bounds])
-            starts.append(line)
+        wants_global = design.global_phase and len(z0) <= GLOBAL_MAX_COORDINATES
+        self.budget = design.max_evaluations or (DEFAULT_MAX_EVALUATIONS if wants_global
+                                                 else LOCAL_MAX_EVALUATIONS)
         messages = []
-        for k, z in enumerate(starts):
-            budget = (design.max_evaluations - self.evaluations) // (len(starts) - k)
+        found = None
+        if wants_global:
+            try:
+                found = self.global_phase(z0, bounds)
+            except _OutOfTime:
+                self.method_name = GLOBAL_METHOD
+                return ['global phase: stopped at the time limit']
+        if found is not None:
+            best = self.cache[_key(found)]
+            messages.append(f'global phase: {self.evaluations} evaluations, best {best:.4f} s '
+                            'on the search grid')
+        if found is not None and best < self.reference:
+            method = design.method or POLISH_METHOD
+            self.method_name = f'{GLOBAL_METHOD}, then {method}'
+            starts = [(found, 'the global best')]
+        else:
+            method = self.method_name = design.method or LOCAL_METHOD
+            if found is not None:
+                self.method_name = f'{GLOBAL_METHOD}, then {method}'
+            starts = [(z0, 'the guess')]
+            line = self.layout.encode(self.layout.straight)
+            if design.from_line and not np.allclose(z0, line, atol=POINT_TOL):
+                if bounds is not None:
+                    line = np.clip(line, [b[0] for b in bounds], [b[1] for b in bounds])
+                starts.append((line, 'the line'))
+        for k, (z, where) in enumerate(starts):
+            budget = (self.budget - self.evaluations) // (len(starts) - k)
             if budget <= len(z0) + 1:
                 break
-            where = 'the guess' if k == 0 else 'the line'
             try:
-                result = _minimise(self.objective, z, bounds, design.method, budget)
+                result = _minimise(self.objective, z, bounds, method, budget)
             except _OutOfTime:
-                messages.append(f'{design.method} from {where}: stopped at the time limit')
+                messages.append(f'{method} from {where}: stopped at the time limit')
                 break
-            messages.append(f'{design.method} from {where}: {result.message}')
+            messages.append(f'{method} from {where}: {result.message}')
         return messages
+
+    def global_phase(self, z0: np.ndarray, bounds):
+        """Run a short differential evolution in the box around the chord; return its best.
+
+        Returns None (no evaluation spent) when the budget allows fewer than MIN_GENERATIONS
+        generations or the box is flat in a coordinate. The population is a seeded Latin
+        hypercube of POPULATION_PER_COORDINATE x n points in +-GLOBAL_HALF_WIDTH chord
+        lengths around the chord points, cut to the box; it gets GLOBAL_SHARE of the budget.
+        The guess is not put into it: the best-member strategy would then converge on the
+        guess's basin, which is what the local run from the guess finds anyway.
+        """
+        n = len(z0)
+        population = POPULATION_PER_COORDINATE * n
+        generations = int(GLOBAL_SHARE * self.budget) // population - 1
+        if generations < MIN_GENERATIONS:
+            return None
+        lo, hi = np.full(n, -GLOBAL_HALF_WIDTH), np.full(n, GLOBAL_HALF_WIDTH)
+        if bounds is not None:
+            box_lo, box_hi = np.array(bounds).T
+            lo, hi = np.maximum(lo, box_lo), np.minimum(hi, box_hi)
+            far = lo >= hi        # the box lies beyond the global box here: search the box
+            lo[far], hi[far] = box_lo[far], box_hi[far]
+            if (lo >= hi).any():  # a flat box: nothing to search globally in that coordinate
+                return None
+        seed = self.design.seed
+        sample = qmc.LatinHypercube(n, rng=np.random.default_rng(seed)).random(population)
+        result = differential_evolution(self.objective, list(zip(lo, hi)), maxiter=generations,
+                                        init=lo + (hi - lo) * sample, polish=False, tol=0.0,
+                                        mutation=(0.5, 1.0), recombination=CROSSOVER,
+                                        rng=np.random.default_rng(seed))
+        return result.x
+
+
+def _key(z) -> tuple:
+    """Return the cache key of a point (rounded: the same point, the same key)."""
+    return tuple(np.round(z, 12))
 
 
 def _best_on_full_grid(robot, layout, search: _Search, start_plan, start, options):
     """Plan the best few distinct candidates (by the coarse time) on the full grid.
 
-    The first that plans wins if it is faster than the guess by MIN_IMPROVEMENT; otherwise
-    the guess stays. Returns (plan, points, search time).
+    Up to FULL_GRID_CANDIDATES candidates, each at least DISTINCT apart (chord fractions,
+    largest coordinate) from the ones before, are planned; the fastest that plans wins if it
+    beats the guess by MIN_IMPROVEMENT (the coarse grid can misjudge a path, e.g. one with a
+    handle almost on an end point). Otherwise the guess stays. Returns (plan, points, search
+    time).
     """
     ranked = sorted((v, k) for k, v in search.cache.items() if v < search.reference)
-    for value, key in ranked[:3]:
-        candidate = layout.decode(np.array(key))
+    chosen = []
+    for value, key in ranked:
+        z = np.array(key)
+        if all(np.abs(z - other).max() > DISTINCT for _, other in chosen):
+            chosen.append((value, z))
+            if len(chosen) == FULL_GRID_CANDIDATES:
+                break
+    best = (start_plan, start, search.reference)
+    for value, z in chosen:
+        candidate = layout.decode(z)
         try:
             plan = plan_path(robot, candidate, options)
         except TppError:
             continue
-        if plan.cycle_time < start_plan.cycle_time * (1.0 - MIN_IMPROVEMENT):
-            return plan, candidate, value
-        break
-    return start_plan, start, search.reference
+        if plan.cycle_time < min(start_plan.cycle_time * (1.0 - MIN_IMPROVEMENT),
+                                 best[0].cycle_time):
+            best = (plan, candidate, value)
+    return best
 
 
 class _OutOfTime(Exception):
