@@ -103,7 +103,7 @@ _FLUSH_TIMEOUT = 0.5
 #: How long the ~/plan service stays after the answers given at shutdown, s.
 _ANSWER_LINGER = 0.2
 #: After a stop signal the process leaves within this, s, whatever blocks (a watchdog).
-_SHUTDOWN_LIMIT = 2.5
+_SHUTDOWN_LIMIT = 2.0
 #: The duplicate-name check looks at the graph this often, s, this many times after start-up
 #: (discovery between processes takes up to ~3 s).
 _NAME_CHECK_PERIOD = 1.0
