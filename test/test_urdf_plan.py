@@ -395,3 +395,23 @@ def test_auto_on_the_ur5e_is_the_fastest_of_its_eight_branches():
     for name in ranking.times:
         alone = planner._grid_time(arm, chosen.path, options, name, built[name])
         assert ranking.times[name] == pytest.approx(alone, rel=1e-9, abs=1e-12)
+
+
+def test_the_ur5e_branches_built_together_equal_each_built_alone():
+    """build_branches (one candidates call, the branches fitted together) = JointPath.build."""
+    arm = robot('ur5e')
+    path = pose_path_from_poses(bezier_poses('ur5e'))
+    grid = path.grid(planner.RANK_GRID_POINTS)
+    names = branch_names(arm, path)
+    built, failures = build_branches(arm, path, grid, names)
+    assert len(built) >= 4 and set(built) | set(failures) == set(names)
+    for name in names:
+        try:
+            _, alone = JointPath.build(arm, path, grid.s, name, grid.piece)
+        except TppError as exc:
+            assert failures[name].describe() == exc.describe()
+            continue
+        together = built[name][1]
+        for field in ('q', 'dq', 'ddq'):
+            np.testing.assert_allclose(getattr(together, field), getattr(alone, field),
+                                       rtol=1e-10, atol=1e-10)

@@ -78,11 +78,13 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
         require_task(kin, dim, f'{robot.source}: ' if robot.source else '')
         task = task_of(path, s, piece)
         solved = [(name, q) for name, q in kin.candidates(task, s, 'auto') if name in names]
-        batched = getattr(kin, 'fit_branches', None)
-        if batched is not None and solved:
-            fits = batched(s, np.stack([q for _, q in solved]))
-        else:
-            fits = [kin.fit_branch(s, q) for _, q in solved]
+        arrays = [k for k, (_, q) in enumerate(solved) if isinstance(q, np.ndarray)]
+        fits = [None] * len(solved)
+        if len(arrays) > 1 and hasattr(kin, 'fit_branches'):
+            together = kin.fit_branches(s, np.stack([solved[k][1] for k in arrays]))
+            for k, fit in zip(arrays, together):
+                fits[k] = fit
+        fits = [fit or kin.fit_branch(s, q) for fit, (_, q) in zip(fits, solved)]
         for (name, _), (q, problem) in zip(solved, fits):
             if problem is None:
                 fitted[name] = q

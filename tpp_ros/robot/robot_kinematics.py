@@ -517,6 +517,11 @@ class SerialKinematics:
             self._frames_of = (sol.q, frames)
             yield name, sol.q
 
+    def fit_branches(self, s, qs):
+        """:meth:`fit_branch` for branches qs (B, N, n) at once (arrays): [(q, problem)]."""
+        self._frames_of = None
+        return fit_branches(self, s, qs)
+
     def fit_branch(self, s, q):
         """Unwrap along s, check continuity, shift by 2 pi into the limits: (q, problem)."""
         if isinstance(q, _Unreachable):
