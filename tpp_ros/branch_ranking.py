@@ -31,8 +31,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tpp_ros.errors import NoProfileOnGrid, TppError
-from tpp_ros.joint_path import _UNBATCHED, JointPath, JointSamples, task_dim, task_of, \
-    TaskSamples
+from tpp_ros.joint_path import frames_joined, frames_part, JointPath, JointSamples, task_dim, \
+    task_of, TaskSamples
 from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
 from tpp_ros.planning.grid import Grid
@@ -59,16 +59,15 @@ class StackedRanking:
 def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
     """Build every branch of ``names`` on the grid's nodes: (built, failures).
 
-    ``built`` maps a name to (JointPath, JointSamples), ``failures`` a name to its TppError.
-    With ``lone=False`` a branch that is the only one inside the joint limits is not
-    evaluated further (there is nothing to rank it against: its value in ``built`` is None,
-    and its own plan checks it).
-    The same as :meth:`JointPath.build` for each branch on its own, with the work that does
-    not depend on the branch done once: the task path is evaluated once, and the frames,
-    Jacobians, singular values and q', q'' (Eq. 20) of all branches that fit the limits are
-    computed in one pass over their nodes laid end to end. A branch the kinematics' own
-    ``auto`` order leaves out (a closed-form branch with no solution somewhere) is built
-    alone, for its refusal.
+    ``built`` maps a name to (JointPath, JointSamples), ``failures`` a name to its TppError:
+    the same as :meth:`JointPath.build` for each branch on its own, with the work that does
+    not depend on the branch done once: the task path is evaluated once, the branches are
+    fitted to the joint limits together, and the frames, Jacobians, singular values and q',
+    q'' (Eq. 20) of all branches that fit are computed in one pass over their nodes laid end
+    to end. A branch the kinematics' own ``auto`` order leaves out (a closed-form branch with
+    no solution somewhere) is built alone, for its refusal. With ``lone=False`` a branch
+    that is the only one inside the joint limits is not evaluated further (there is nothing
+    to rank it against: its value in ``built`` is None, and its own plan checks it).
     """
     kin = robot.kinematics
     dim = task_dim(path)
@@ -130,11 +129,7 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
 
 def _segment(samples: JointSamples, nodes: slice, s: np.ndarray) -> JointSamples:
     """Return the samples of one branch out of the stacked ones (its nodes ``nodes``)."""
-    frames = samples.chain
-    chain = type(frames)(**{
-        name: (getattr(frames, name) if name in _UNBATCHED else getattr(frames, name)[..., nodes])
-        for name in frames.__dataclass_fields__})
-    return replace(samples, s=s, chain=chain, **{
+    return replace(samples, s=s, chain=frames_part(samples.chain, nodes), **{
         name: getattr(samples, name)[nodes] for name in
         ('p', 'p_s', 'p_ss', 'q', 'dq', 'ddq', 'x_s', 'x_ss', 'R')
         if getattr(samples, name) is not None})
@@ -142,13 +137,9 @@ def _segment(samples: JointSamples, nodes: slice, s: np.ndarray) -> JointSamples
 
 def stacked_samples(samples: list) -> tuple:
     """Return q, q', q'' (B N, n) and the frames of the samples laid end to end."""
-    first = samples[0].chain
-    frames = type(first)(**{
-        name: (getattr(first, name) if name in _UNBATCHED else
-               np.concatenate([getattr(x.chain, name) for x in samples], axis=-1))
-        for name in first.__dataclass_fields__})
     return (np.concatenate([x.q for x in samples]), np.concatenate([x.dq for x in samples]),
-            np.concatenate([x.ddq for x in samples]), frames)
+            np.concatenate([x.ddq for x in samples]),
+            frames_joined([x.chain for x in samples]))
 
 
 def rank_stacked(robot, grid: Grid, samples: dict) -> StackedRanking:

@@ -127,10 +127,19 @@ def _node_count(fr) -> int:
     return getattr(fr, name).shape[-1]
 
 
-def _frames_part(fr, part: slice):
+def frames_part(fr, part: slice):
     """Return the frames of the nodes ``part`` of a frames record (views, no copies)."""
     return type(fr)(**{name: getattr(fr, name) if name in _UNBATCHED
                        else getattr(fr, name)[..., part] for name in fr.__dataclass_fields__})
+
+
+def frames_joined(records):
+    """Return one frames record of the configurations of ``records``, in order."""
+    first = records[0]
+    return type(first)(**{
+        name: (getattr(first, name) if name in _UNBATCHED else
+               np.concatenate([getattr(fr, name) for fr in records], axis=-1))
+        for name in first.__dataclass_fields__})
 
 
 class JointPath:
@@ -223,7 +232,7 @@ class JointPath:
     def _jacobians(self, fr):
         """Task Jacobians (d, n, N) and their smallest singular values (N,), CHUNK at a time."""
         kin = self.kinematics
-        parts = [kin.task_jacobian(_frames_part(fr, part), self.dim)
+        parts = [kin.task_jacobian(frames_part(fr, part), self.dim)
                  for part in _chunks(_node_count(fr))]
         J = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1)
         sv = np.concatenate([kin.smallest_singular_value(Jp) for Jp in parts])
@@ -241,7 +250,7 @@ class JointPath:
         for part in _chunks(len(s)):
             inv = kin.inverse(J[..., part])
             dq[:, part] = kin.apply(inv, x_s[:, part])
-            bias = kin.task_bias(_frames_part(fr, part), dq[:, part], self.dim)
+            bias = kin.task_bias(frames_part(fr, part), dq[:, part], self.dim)
             ddq[:, part] = kin.apply(inv, x_ss[:, part] - bias)
         pose = task.dim == 6
         return JointSamples(s=s, p=task.p, p_s=task.x_s[:, :3] if pose else task.x_s,
