@@ -26,7 +26,7 @@ from tpp_ros import paper
 from tpp_ros.errors import TppError
 from tpp_ros.path import path_from_points
 from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, plan_path, PlanOptions, \
-    ROW_ERROR_TOL
+    ROW_ERROR_TOL, with_conventional
 from tpp_ros.planning.constraints import DriveConstraints
 from tpp_ros.planning.phase_plane import drive_optimal_profile
 from tpp_ros.reference import lagrange_euler
@@ -701,3 +701,23 @@ def test_drive_profile_from_a_warm_start_is_the_cold_one():
                                         junction_nodes=nodes.junction_nodes, x_guess=guess)
         assert warm.cycle_time == pytest.approx(cold.cycle_time, rel=1e-12)
         np.testing.assert_allclose(warm.x, cold.x, rtol=1e-9, atol=1e-12)
+
+
+def test_the_trapezoid_added_after_the_plan_is_the_same():
+    """with_conventional (the node adds the trapezoid after publishing) = planning with it.
+
+    Also for a plan with an approach (the approach's trapezoid and the path's).
+    """
+    points = paper.CONTROL_POINTS
+    with_it = plan_path(ROBOT, points, PlanOptions())
+    later = with_conventional(plan_path(ROBOT, points, PlanOptions(conventional=False)))
+    assert later.conventional_cycle_time == with_it.conventional_cycle_time
+    assert np.isfinite(later.conventional_cycle_time)
+    assert later.cycle_time == with_it.cycle_time
+    start = np.array([-0.8, -0.9, 3.4])
+    options = PlanOptions(start_configuration=start, approach='plan')
+    approached = plan_path(ROBOT, points, options)
+    added = with_conventional(plan_path(ROBOT, points, replace(options, conventional=False)))
+    assert added.conventional_cycle_time == approached.conventional_cycle_time
+    assert added.summary()['conventional_cycle_time'] == \
+        approached.summary()['conventional_cycle_time']

@@ -806,6 +806,23 @@ def _finish(robot, options, stages, timings, branches=()) -> Plan:
                 branches=branches)
 
 
+def with_conventional(plan):
+    """Return ``plan`` with its conventional trapezoid (and an approach's) computed.
+
+    For a plan made with ``conventional=False``: the node publishes the trajectory first and
+    adds the trapezoid, which is only for comparison, to the status afterwards.
+    """
+    if hasattr(plan, 'path_plan'):         # an ApproachedPlan: the approach's and the path's
+        return replace(plan, approach=with_conventional(plan.approach),
+                       path_plan=with_conventional(plan.path_plan))
+    if plan.conventional is not None:
+        return plan
+    clock = time.perf_counter()
+    conventional = conventional_profile(plan.rows, plan.nodes.stops)
+    timings = dict(plan.timings, conventional=(time.perf_counter() - clock) * 1e3)
+    return replace(plan, conventional=conventional, timings=timings)
+
+
 def _require_finite(rows, profile):
     """Refuse a profile the time law cannot complete (the arm would never leave a point)."""
     if not np.isfinite(profile.cycle_time):

@@ -78,7 +78,7 @@ from tpp_ros.approach import ApproachedPlan
 from tpp_ros.errors import TppError
 from tpp_ros.path import path_from_points
 from tpp_ros.path_design import DesignOptions
-from tpp_ros.planner import plan_request, PlanOptions, require_plannable
+from tpp_ros.planner import plan_request, PlanOptions, require_plannable, with_conventional
 from tpp_ros.robot.drives import validate_payload, with_payload
 from tpp_ros.robot.model import load_robot, RobotModel
 from tpp_ros.robot.urdf import MAX_URDF_BYTES
@@ -669,7 +669,9 @@ class PlannerNode(Node):
             extra['start_state'] = state.status
             if state.note:
                 extra['start_state_note'] = state.note
-            options = settings.options
+            # The trapezoid is only for comparison: it is computed after the trajectory is
+            # published (below), not on the way to it.
+            options = replace(settings.options, conventional=False)
             if state.q is not None:
                 options = replace(options, start_configuration=state.q)
             if state.status != self._last_start_state:     # log the changes only
@@ -690,22 +692,46 @@ class PlannerNode(Node):
         plan_ms = (time.perf_counter() - start) * 1e3
         msg = conversions.trajectory_msg(plan.trajectory, settings.publish_effort,
                                          settings.base_frame)
-        summary = plan.summary()
-        status = conversions.ok_status(
-            self.status_name, summary, plan_ms, request.number, request.source,
-            len(msg.points), settings.options.grid_points,
-            None if design is None else conversions.design_values(design))
-        status.values.extend(KeyValue(key=k, value=str(v)) for k, v in extra.items())
+        status = self._ok_status(request, plan, plan_ms, len(msg.points), design, extra)
         with self._answering(request) as first:   # all of them or none (shutting down)
             if first:
                 self._trajectory_pub.publish(msg)
                 self._cycle_time_pub.publish(conversions.cycle_time_msg(plan.cycle_time))
                 self._publish_displays(request, plan)
+                if settings.options.conventional:
+                    status = self._with_trapezoid(status, request, plan, plan_ms,
+                                                  len(msg.points), design, extra)
                 self._publish_status(status)
         if not first:
             return False, SHUTDOWN_REPLY
         self.get_logger().info(status.message)
         return True, f'cycle time {plan.cycle_time:.6f} s ({len(msg.points)} trajectory points)'
+
+    def _with_trapezoid(self, status, request: _Request, plan, plan_ms: float, points: int,
+                        design, extra: dict) -> DiagnosticStatus:
+        """Return the status with the conventional trapezoid, computed now (after publishing).
+
+        The trajectory is already out, so whatever goes wrong here the request keeps its
+        status: ``status`` (without the trapezoid) is returned then, and the log says why.
+        """
+        try:
+            return self._ok_status(request, with_conventional(plan), plan_ms, points, design,
+                                   extra)
+        except Exception as exc:   # noqa: BLE001 - for comparison only: the status goes out
+            self.get_logger().warning(f'request {request.number}: no conventional trapezoid '
+                                      f'({type(exc).__name__}: {exc})')
+            return status
+
+    def _ok_status(self, request: _Request, plan, plan_ms: float, points: int, design,
+                   extra: dict) -> DiagnosticStatus:
+        """Build the OK status of a planned request."""
+        settings = request.settings
+        status = conversions.ok_status(
+            self.status_name, plan.summary(), plan_ms, request.number, request.source,
+            points, settings.options.grid_points,
+            None if design is None else conversions.design_values(design))
+        status.values.extend(KeyValue(key=k, value=str(v)) for k, v in extra.items())
+        return status
 
     def _publish_error(self, request: _Request, error: TppError, plan_ms: float,
                        extra=None):
