@@ -380,3 +380,19 @@ def test_plan_request_with_a_start_configuration_and_path_design():
     assert isinstance(plan, ApproachedPlan)
     assert plan.path_time == pytest.approx(design.cycle_time, rel=1e-9)
     assert np.array_equal(plan.trajectory.q[0], away)
+
+
+def test_a_stacked_ranking_that_fails_falls_back_to_each_branch_alone(monkeypatch):
+    """Should the stacked problem refuse as a whole, every branch is ranked alone instead."""
+    points = SEVERAL['line_four_branches']
+    expected = plan_path(ROBOT, points, FAST)
+
+    def refuse(*_):
+        raise TppError('invalid_input', 'the grid needs at least 2 nodes')
+    monkeypatch.setattr(planner, 'rank_stacked', refuse)
+    planner.plan_cache.clear()
+    plan = plan_path(ROBOT, points, FAST)
+    assert plan.joint_path.branch == expected.joint_path.branch
+    assert plan.cycle_time == expected.cycle_time
+    assert [b.cycle_time for b in plan.branches] == pytest.approx(
+        [b.cycle_time for b in expected.branches], rel=1e-9)

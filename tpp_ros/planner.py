@@ -706,10 +706,15 @@ def _rank_branches(robot, path, options: PlanOptions, names):
                 unsure.append(name)
     rank = rank and len(built) > 1 and full_grid > RANK_GRID_POINTS
     alone = [name for name in names if name in built]
+    ranking = None
     if rank and _stackable(robot, options):
         # All branches in one phase-plane problem (branch_ranking.py); those it leaves out
-        # (a refusal to word) are ranked alone.
-        ranking = rank_stacked(robot, grid, {name: built[name][1] for name in alone})
+        # (a refusal to word) are ranked alone, and so is every one if it refuses them all.
+        try:
+            ranking = rank_stacked(robot, grid, {name: built[name][1] for name in alone})
+        except TppError:
+            ranking = None
+    if ranking is not None:
         for name, (cycle_time, row_error) in ranking.times.items():
             outcomes[name] = BranchOutcome(name, cycle_time, RANK_GRID_POINTS)
             order.append((cycle_time, _rank_margin(row_error), name))
