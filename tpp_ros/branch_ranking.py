@@ -77,13 +77,12 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
         require_task(kin, dim, f'{robot.source}: ' if robot.source else '')
         task = task_of(path, s, piece)
         solved = [(name, q) for name, q in kin.candidates(task, s, 'auto') if name in names]
+        # The solved branches fitted together; an unsolved one (no q) alone, for its refusal.
         arrays = [k for k, (_, q) in enumerate(solved) if isinstance(q, np.ndarray)]
-        fits = [None] * len(solved)
-        if len(arrays) > 1 and hasattr(kin, 'fit_branches'):
-            together = kin.fit_branches(s, np.stack([solved[k][1] for k in arrays]))
-            for k, fit in zip(arrays, together):
-                fits[k] = fit
-        fits = [fit or kin.fit_branch(s, q) for fit, (_, q) in zip(fits, solved)]
+        together = dict(zip(arrays, kin.fit_branches(
+            s, np.stack([solved[k][1] for k in arrays])))) if arrays else {}
+        fits = [together[k] if k in together else kin.fit_branch(s, q)
+                for k, (_, q) in enumerate(solved)]
         for (name, _), (q, problem) in zip(solved, fits):
             if problem is None:
                 fitted[name] = q

@@ -690,8 +690,6 @@ def _rank_branches(robot, path, options: PlanOptions, names):
     share).
     """
     full_grid = options.grid_points
-    rank = (path.grid(full_grid).node_count
-            > RANK_FULL_BELOW * path.grid(RANK_GRID_POINTS).node_count)
     outcomes = {}
     order = []                      # (ranking time, margin, name): plan in this order
     unsure = []                     # refused on the ranking grid for a grid-dependent reason
@@ -704,7 +702,9 @@ def _rank_branches(robot, path, options: PlanOptions, names):
             outcomes[name] = BranchOutcome(name, None, grid.requested, error=failures[name])
             if not _is_final(failures[name]):
                 unsure.append(name)
-    rank = rank and len(built) > 1 and full_grid > RANK_GRID_POINTS
+    # Ranking first pays when several branches compete and the requested grid is finer.
+    rank = (len(built) > 1 and full_grid > RANK_GRID_POINTS
+            and path.grid(full_grid).node_count > RANK_FULL_BELOW * grid.node_count)
     alone = [name for name in names if name in built]
     ranking = None
     if rank and _stackable(robot, options):
@@ -713,7 +713,7 @@ def _rank_branches(robot, path, options: PlanOptions, names):
         try:
             ranking = rank_stacked(robot, grid, {name: built[name][1] for name in alone})
         except TppError:
-            ranking = None
+            pass
     if ranking is not None:
         for name, (cycle_time, row_error) in ranking.times.items():
             outcomes[name] = BranchOutcome(name, cycle_time, RANK_GRID_POINTS)

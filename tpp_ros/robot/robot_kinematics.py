@@ -251,46 +251,21 @@ def _numeric_path_ik(robot, p, seed, s):
 
 
 def fit_branch(kin, s, q, which='this IK branch'):
-    """Unwrap a branch along s, check continuity, shift by 2 pi to fit the limits."""
-    step = np.diff(q, axis=0)
-    step[:, kin.revolute] = wrap(step[:, kin.revolute])
-    q = q[0] + np.concatenate((np.zeros((1, q.shape[1])), np.cumsum(step, axis=0)))
-    if len(s) > 2:
-        step = np.abs(np.diff(q, axis=0))
-        typical = np.median(step, axis=0) + 1e-9
-        jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)
-        if jump.any():
-            k, j = np.argwhere(jump)[0]
-            return q, TppError(ErrorKind.SINGULAR, 'the IK branch is discontinuous (the path '
-                               'crosses a singularity)', s=s[k + 1], joint=kin.joint_names[j],
-                               joint_index=j)
-    lo, hi = kin.position_min, kin.position_max
-    qmin, qmax = q.min(axis=0), q.max(axis=0)
-    for j in range(kin.dof):
-        if not kin.revolute[j] or not np.isfinite(lo[j]) or not np.isfinite(hi[j]):
-            shift = 0.0
-        else:
-            k_lo = np.ceil((lo[j] - qmin[j]) / (2.0 * np.pi) - _LIMIT_SLACK)
-            k_hi = np.floor((hi[j] - qmax[j]) / (2.0 * np.pi) + _LIMIT_SLACK)
-            shift = 2.0 * np.pi * (k_lo if k_lo <= k_hi and k_lo >= 0 else
-                                   (k_hi if k_lo <= k_hi and k_hi <= 0 else 0.0))
-        q[:, j] += shift
-        bad = (q[:, j] < lo[j] - _LIMIT_SLACK) | (q[:, j] > hi[j] + _LIMIT_SLACK)
-        if bad.any():
-            k = int(np.argmax(bad))
-            unit, scale = ('deg', np.degrees) if kin.revolute[j] else ('m', float)
-            return q, TppError(ErrorKind.JOINT_LIMIT, f'joint leaves its limits '
-                               f'[{scale(lo[j]):.1f}, {scale(hi[j]):.1f}] {unit} on '
-                               f'{which} (here {scale(q[k, j]):.1f} {unit})', s=s[k],
-                               joint=kin.joint_names[j], joint_index=j)
-    return q, None
+    """Unwrap a branch along s, check continuity, shift by 2 pi to fit the limits.
+
+    Returns (q, problem): problem is None, or the TppError of the first discontinuity (a
+    singularity crossed) or of the first joint that leaves its limits on every shift.
+    """
+    return fit_branches(kin, s, np.asarray(q, dtype=float)[None], which)[0]
 
 
 def fit_branches(kin, s, qs, which='this IK branch') -> list:
     """:func:`fit_branch` for B branches at once, qs (B, N, n): [(q, problem)] per branch.
 
-    The same operations on a leading branch axis, so each branch's q and refusal are those
-    fit_branch gives it alone.
+    Each branch on its own along the leading axis (one branch's q and refusal do not depend
+    on the others'): the steps between nodes unwrapped (revolute joints), a step far above
+    the branch's typical one refused as a discontinuity, then each revolute joint shifted by
+    whole turns into its limits where it fits.
     """
     qs = np.asarray(qs, dtype=float)
     step = np.diff(qs, axis=1)
