@@ -221,8 +221,11 @@ def link_centres(robot: RobotModel, fr: ChainFrames):
     return fr.o[:, 1:] + lever, lever
 
 
-def _cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:
-    """Cumulative sum over the link axis (axis 1) of (3, n, ...) arrays (from the tip: reverse)."""
+def cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:
+    """Cumulative sum over the link axis (axis 1) of (3, n, ...) arrays (from the tip: reverse).
+
+    A loop over the few links: ``np.cumsum`` along a middle axis is several times slower.
+    """
     out = np.empty_like(x)
     order = range(x.shape[1] - 1, -1, -1) if reverse else range(x.shape[1])
     acc = None
@@ -257,15 +260,15 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     if qd is not None:
         qd_z = qd[None] * Z
         spin = np.where(rev, qd_z, 0.0)
-        omega = _cumsum_links(spin)                           # of link i
+        omega = cumsum_links(spin)                           # of link i
         omega_prev = omega - spin
-        alpha = _cumsum_links(np.where(rev, qdd_z + cross3(omega_prev, qd_z), 0.0))
+        alpha = cumsum_links(np.where(rev, qdd_z + cross3(omega_prev, qd_z), 0.0))
         step = (cross3(alpha, r) + cross3(omega, cross3(omega, r))
                 + np.where(rev, 0.0, qdd_z + 2.0 * cross3(omega_prev, qd_z)))
     else:
-        alpha = _cumsum_links(np.where(rev, qdd_z, 0.0))
+        alpha = cumsum_links(np.where(rev, qdd_z, 0.0))
         step = cross3(alpha, r) + np.where(rev, 0.0, qdd_z)
-    acc_o = base_acc[:, None] + _cumsum_links(step)          # origin of frame i+1
+    acc_o = base_acc[:, None] + cumsum_links(step)          # origin of frame i+1
     acc_c = acc_o + cross3(alpha, rc)
     tensor = links.tensor[:, :, :, None]                     # (3, 3, n, 1, N)
 
@@ -277,8 +280,8 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
         acc_c = acc_c + cross3(omega, cross3(omega, rc))
         moment_c = moment_c + cross3(omega, inertia_times(omega))
     force = robot.mass[None, :, None, None] * acc_c
-    f = _cumsum_links(force, reverse=True)
-    moment = (_cumsum_links(cross3(com, force) + moment_c, reverse=True)
+    f = cumsum_links(force, reverse=True)
+    moment = (cumsum_links(cross3(com, force) + moment_c, reverse=True)
               - cross3(origin, f))
     load = np.where(rev, moment, f)
     tau = load[0] * Z[0] + load[1] * Z[1] + load[2] * Z[2]

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tpp_ros.robot.chain import _cumsum_links, chain_frames, ChainFrames, cross3, link_centres
+from tpp_ros.robot.chain import chain_frames, ChainFrames, cross3, cumsum_links, link_centres
 from tpp_ros.robot.model import RobotModel
 
 #: Nodes per recursion: its (3, n, 2, N) temporaries then stay in the CPU cache.
@@ -97,13 +97,13 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
     # Velocities of q_dot = q': omega_i = sum_{j<=i} q'_j z_j over the revolute joints.
     turn = dq * z                                             # q'_i z_i
     spin = np.where(rev, turn, 0.0) if sliding else turn
-    omega = _cumsum_links(spin)                               # of link i
+    omega = cumsum_links(spin)                               # of link i
     coriolis = cross3(omega - spin, turn)                     # omega_(i-1) x q'_i z_i
     push = ddq * z                                            # q''_i z_i
     alpha = np.empty((3, n, 2) + dq.shape[1:])
     alpha[:, :, 0] = omega                                    # at rest, q_ddot = q'
-    alpha[:, :, 1] = _cumsum_links(np.where(rev, push + coriolis, 0.0) if sliding
-                                   else push + coriolis)
+    alpha[:, :, 1] = cumsum_links(np.where(rev, push + coriolis, 0.0) if sliding
+                                  else push + coriolis)
     # Origin accelerations: o_(i+1) gains alpha_i x r_i (+ omega_i x (omega_i x r_i)).
     step = cross3(alpha, (fr.o[:, 1:] - origin)[:, :, None])  # set 0: omega_i x r_i
     step[:, :, 1] += cross3(omega, step[:, :, 0])
@@ -112,15 +112,15 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
         step[:, :, 0] += np.where(slide, turn, 0.0)
         step[:, :, 1] += np.where(slide, push + 2.0 * coriolis, 0.0)
     arm = cross3(alpha, lever[:, :, None])                    # set 0: omega_i x (c_i - o_i+1)
-    acc_c = _cumsum_links(step) + arm                         # of the centres of mass
+    acc_c = cumsum_links(step) + arm                         # of the centres of mass
     acc_c[:, :, 1] += cross3(omega, arm[:, :, 0])
     moment_c = _inertia_times(robot, fr, alpha)               # set 0: I_i omega_i
     moment_c[:, :, 1] += cross3(omega, moment_c[:, :, 0])     # omega x I omega
     # Back from the tip: f_i = sum_{l>=i} F_l, the moment about o_i is
     # sum_{l>=i} (c_l x F_l + N_l) - o_i x f_i, and z_i . (o_i x f_i) = f_i . (z_i x o_i).
     force = robot.mass[:, None, None] * acc_c
-    f = _cumsum_links(force, reverse=True)
-    moment = _cumsum_links(cross3(com[:, :, None], force) + moment_c, reverse=True)
+    f = cumsum_links(force, reverse=True)
+    moment = cumsum_links(cross3(com[:, :, None], force) + moment_c, reverse=True)
     axis = z[:, :, None]
     axis_x_origin = cross3(z, origin)                         # z_i x o_i
     tau = _dot(axis, moment) - _dot(f, axis_x_origin[:, :, None])
@@ -129,7 +129,7 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
     # M_i = sum m_l and S_i = sum m_l c_l; along z_i: a0 . (z_i x S_i) - M_i a0 . (z_i x o_i).
     a0 = -robot.gravity
     mass_after = np.cumsum(robot.mass[::-1])[::-1][:, None]   # M_i (n, 1)
-    first_moment = _cumsum_links(robot.mass[:, None] * com, reverse=True)
+    first_moment = cumsum_links(robot.mass[:, None] * com, reverse=True)
     g = _along(a0, z, first_moment) - mass_after * _along(a0, axis_x_origin)
     if sliding:
         slide = ~rev

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpp_ros.robot.chain import cross3
+from tpp_ros.robot.chain import cross3, cumsum_links
 from tpp_ros.robot.serial_chain import SerialChain
 
 
@@ -176,20 +176,6 @@ def tool_jacobian(chain: SerialChain, fr: SerialFrames) -> np.ndarray:
     return J
 
 
-def _cumsum(x: np.ndarray, reverse: bool = False) -> np.ndarray:
-    """Cumulative sum over the link axis (axis 1), from the tip when ``reverse``.
-
-    A loop over the few links: ``np.cumsum`` along a middle axis is several times slower.
-    """
-    out = np.empty_like(x)
-    order = range(x.shape[1] - 1, -1, -1) if reverse else range(x.shape[1])
-    acc = None
-    for i in order:
-        acc = x[:, i] if acc is None else acc + x[:, i]
-        out[:, i] = acc
-    return out
-
-
 def _forward(chain: SerialChain, fr: SerialFrames, qd, qdd: np.ndarray):
     """Velocity/acceleration recursion for k motion sets: qd None or (n, k, N), qdd (n, k, N).
 
@@ -206,24 +192,24 @@ def _forward(chain: SerialChain, fr: SerialFrames, qd, qdd: np.ndarray):
     if qd is not None:
         qd_z = qd[None] * Z
         spin = np.where(rev, qd_z, 0.0) if mixed else qd_z
-        omega = _cumsum(spin)
+        omega = cumsum_links(spin)
         omega_prev = omega - spin
         coriolis = cross3(omega_prev, qd_z)
         turn = qdd_z + coriolis
         if mixed:
             turn = np.where(rev, turn, 0.0)
-        alpha = _cumsum(turn)
+        alpha = cumsum_links(turn)
         step = cross3(alpha - turn, r) + cross3(omega_prev, cross3(omega_prev, r))
         if mixed:
             step += np.where(rev, 0.0, qdd_z + 2.0 * coriolis)
     else:
         omega = None
         turn = np.where(rev, qdd_z, 0.0) if mixed else qdd_z
-        alpha = _cumsum(turn)
+        alpha = cumsum_links(turn)
         step = cross3(alpha - turn, r)
         if mixed:
             step += np.where(rev, 0.0, qdd_z)
-    return omega, alpha, _cumsum(step)
+    return omega, alpha, cumsum_links(step)
 
 
 def tool_bias(chain: SerialChain, fr: SerialFrames, qd: np.ndarray) -> np.ndarray:
@@ -244,10 +230,10 @@ def tool_bias(chain: SerialChain, fr: SerialFrames, qd: np.ndarray) -> np.ndarra
         steps = p.copy()
         steps[:, 1:] -= p[:, :-1]
         spin = qd[None] * Z
-        omega = _cumsum(spin)
+        omega = cumsum_links(spin)
         omega_prev = omega - spin
         turn = cross3(omega_prev, spin)
-        alpha = _cumsum(turn)
+        alpha = cumsum_links(turn)
         acc = (cross3(alpha - turn, steps)
                + cross3(omega_prev, cross3(omega_prev, steps))).sum(axis=1)
         w, a = omega[:, n - 1], alpha[:, n - 1]
@@ -280,8 +266,8 @@ def serial_newton_euler(chain: SerialChain, fr: SerialFrames, qd, qdd: np.ndarra
         acc_c = acc_c + cross3(omega, cross3(omega, rc))
         moment_c = moment_c + cross3(omega, inertia_times(omega))
     force = chain.mass[None, :, None, None] * acc_c
-    f = _cumsum(force, reverse=True)
-    moment = _cumsum(cross3(com, force) + moment_c, reverse=True) - cross3(p, f)
+    f = cumsum_links(force, reverse=True)
+    moment = cumsum_links(cross3(com, force) + moment_c, reverse=True) - cross3(p, f)
     Z = fr.z[:, :, None]
     load = np.where(chain.revolute[None, :, None, None], moment, f) \
         if not chain.revolute.all() else moment
@@ -348,13 +334,13 @@ def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
     r = p.copy()
     r[:, 1:] -= p[:, :-1]                                      # p_j - p_{j-1}; p_{-1} = 0
     spin = dq[None] * Z
-    omega = _cumsum(spin)
+    omega = cumsum_links(spin)
     omega_prev = omega - spin
     turn = ddq[None] * Z + cross3(omega_prev, spin)            # set b: q''_j z_j + coriolis
-    alpha = _cumsum(turn)
+    alpha = cumsum_links(turn)
     lever = cross3(omega_prev, r)
-    acc_m = _cumsum(lever)                                     # joint origins, set m
-    acc_b = _cumsum(cross3(alpha - turn, r) + cross3(omega_prev, lever))
+    acc_m = cumsum_links(lever)                                     # joint origins, set m
+    acc_b = cumsum_links(cross3(alpha - turn, r) + cross3(omega_prev, lever))
     rc = fr.com - p
     whirl = cross3(omega, rc)
     I_omega, I_alpha = np.moveaxis(fr.inertia_times(np.stack((omega, alpha), axis=2)), 2, 0)
@@ -369,8 +355,8 @@ def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
     moment = cross3(fr.com[:, :, None], force)
     moment[:, :, 0] += I_omega
     moment[:, :, 1] += I_alpha + cross3(omega, I_omega)
-    moment = _cumsum(moment, reverse=True)
-    f = _cumsum(force, reverse=True)
+    moment = cumsum_links(moment, reverse=True)
+    f = cumsum_links(force, reverse=True)
     # tau_j = z_j . (moment_j - p_j x f_j), and z . (p x f) = f . (z x p).
     Zk = Z[:, :, None]
     zp = cross3(Z, p)[:, :, None]
