@@ -330,6 +330,11 @@ def test_a_longer_diagonal_is_returned_as_well():
     ({'box': ([0.0, 0.0, 0.0], [-1.0, 1.0, 1.0])}, 'box lower corner'),
     ({'search_grid': 5}, 'search_grid'),
     ({'max_evaluations': 0}, 'max_evaluations'),
+    ({'seed': -1}, 'seed must be an integer'),
+    ({'seed': 10 ** 400}, 'seed must be an integer'),
+    ({'seed': 1.5}, 'seed must be an integer'),
+    ({'seed': float('nan')}, 'seed must be an integer'),
+    ({'global_phase': 'yes'}, 'global_phase'),
     ({'box': ([0.45, -0.5, -0.2], [0.6, 0.5, 0.6])}, 'first control point .* outside the box'),
     ({'box': ([0.3, -0.5, -0.2], [0.6, 0.5, 0.25])}, 'last control point .* outside the box'),
 ])

@@ -312,6 +312,13 @@ class DesignOptions:
                                                   and self.max_evaluations < 1):
             raise TppError('invalid_input', f'search_grid must be >= {MIN_GRID_POINTS}, '
                            'max_evaluations >= 1')
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0 \
+                or seed >= 2 ** 64:
+            raise TppError('invalid_input', 'the search seed must be an integer in '
+                           f'0 .. 2^64 - 1, not {str(seed)[:40]!r}')
+        if not isinstance(self.global_phase, (bool, np.bool_)):
+            raise TppError('invalid_input', 'global_phase must be true or false')
         return self
 
 
