@@ -14,6 +14,9 @@ import numpy as np
 
 from robots import puma
 from tpp_ros import paper
+from tpp_ros.branch_ranking import build_branches
+from tpp_ros.errors import TppError
+from tpp_ros.joint_path import JointPath
 from tpp_ros.planner import DEFAULT_GRID_POINTS, plan_path, PlanOptions
 from tpp_ros.reference.checks import torque_excess  # noqa: F401 (re-exported)
 
@@ -64,3 +67,26 @@ def limit_excess(value, lo, hi):
     """How far ``value`` lies outside [lo, hi], relative to the limit's size (<= 0 inside)."""
     value = np.asarray(value, dtype=float)
     return np.maximum((value - hi) / np.abs(hi), (lo - value) / np.abs(lo))
+
+
+def assert_built_together_as_alone(robot, path, grid, names, tol):
+    """build_branches on ``grid`` gives each branch JointPath.build's samples, or its refusal.
+
+    Samples (s, p, q, q', q'') agree to ``tol`` (relative and absolute); a refused branch has
+    the same words. Returns (built, failures, {name: samples built alone}).
+    """
+    built, failures = build_branches(robot, path, grid, names)
+    assert set(built) | set(failures) == set(names) and not set(built) & set(failures)
+    alone = {}
+    for branch in names:
+        try:
+            _, alone[branch] = JointPath.build(robot, path, grid.s, branch, grid.piece)
+        except TppError as exc:
+            assert failures[branch].describe() == exc.describe()
+            continue
+        together = built[branch][1]
+        assert built[branch][0].branch == branch
+        for field in ('s', 'p', 'q', 'dq', 'ddq'):
+            np.testing.assert_allclose(getattr(together, field), getattr(alone[branch], field),
+                                       rtol=tol, atol=tol)
+    return built, failures, alone

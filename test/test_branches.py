@@ -15,13 +15,13 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from planning_fixtures import ROBOT
+from planning_fixtures import assert_built_together_as_alone, ROBOT
 import pytest
 
 from tpp_ros import paper
 from tpp_ros import planner
 from tpp_ros.approach import ApproachedPlan, JointLine, plan_approach
-from tpp_ros.branch_ranking import build_branches, rank_stacked
+from tpp_ros.branch_ranking import rank_stacked
 from tpp_ros.errors import HoldingError, TppError
 from tpp_ros.joint_path import branch_names, JointPath
 from tpp_ros.path import path_from_points
@@ -164,21 +164,11 @@ def test_the_branches_built_together_equal_each_built_alone(name):
               'unreachable': [[0.0, 0.0, 0.9], [0.0, 0.05, 0.9]], **SEVERAL}[name]
     path = path_from_points(np.array(points, dtype=float))
     grid = path.grid(planner.RANK_GRID_POINTS)
-    names = branch_names(ROBOT)
-    built, failures = build_branches(ROBOT, path, grid, names)
-    assert set(built) | set(failures) == set(names) and not set(built) & set(failures)
-    for branch in names:
-        try:
-            joint_path, alone = JointPath.build(ROBOT, path, grid.s, branch, grid.piece)
-        except TppError as exc:
-            assert failures[branch].describe() == exc.describe()
-            continue
-        together = built[branch][1]
-        assert built[branch][0].branch == branch
-        for field in ('s', 'p', 'q', 'dq', 'ddq'):
-            np.testing.assert_allclose(getattr(together, field), getattr(alone, field),
-                                       rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(together.chain.o, alone.chain.o, rtol=0, atol=1e-12)
+    built, _, alone = assert_built_together_as_alone(ROBOT, path, grid, branch_names(ROBOT),
+                                                     1e-12)
+    for branch, samples in alone.items():
+        np.testing.assert_allclose(built[branch][1].chain.o, samples.chain.o, rtol=0,
+                                   atol=1e-12)
     if name == 'paper':
         assert list(built) == ['right_up']
 

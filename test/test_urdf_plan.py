@@ -10,6 +10,7 @@ from functools import lru_cache
 import json
 
 import numpy as np
+from planning_fixtures import assert_built_together_as_alone
 import pytest
 
 from tpp_ros import planner
@@ -398,20 +399,13 @@ def test_auto_on_the_ur5e_is_the_fastest_of_its_eight_branches():
 
 
 def test_the_ur5e_branches_built_together_equal_each_built_alone():
-    """build_branches (one candidates call, the branches fitted together) = JointPath.build."""
+    """build_branches (one candidates call, the branches fitted together) = JointPath.build.
+
+    Samples to 1e-10, the same refusals (planning_fixtures.assert_built_together_as_alone).
+    """
     arm = robot('ur5e')
     path = pose_path_from_poses(bezier_poses('ur5e'))
     grid = path.grid(planner.RANK_GRID_POINTS)
-    names = branch_names(arm, path)
-    built, failures = build_branches(arm, path, grid, names)
-    assert len(built) >= 4 and set(built) | set(failures) == set(names)
-    for name in names:
-        try:
-            _, alone = JointPath.build(arm, path, grid.s, name, grid.piece)
-        except TppError as exc:
-            assert failures[name].describe() == exc.describe()
-            continue
-        together = built[name][1]
-        for field in ('q', 'dq', 'ddq'):
-            np.testing.assert_allclose(getattr(together, field), getattr(alone, field),
-                                       rtol=1e-10, atol=1e-10)
+    built, _, _ = assert_built_together_as_alone(arm, path, grid, branch_names(arm, path),
+                                                 1e-10)
+    assert len(built) >= 4
