@@ -99,7 +99,7 @@ class JointPathForToppra(AbstractGeometricPath):
 
     @property
     def dof(self):
-        return 3
+        return self._jp.robot.dof
 
     @property
     def path_interval(self):

@@ -31,6 +31,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_plan import machine_description  # noqa: E402
+from bench_toppra import JointPathForToppra  # noqa: E402
 from tpp_ros import plan_cache  # noqa: E402
 from tpp_ros.joint_path import JointPath  # noqa: E402
 from tpp_ros.planner import plan_path, PlanOptions  # noqa: E402
@@ -44,39 +45,11 @@ try:
     import toppra
     import toppra.algorithm
     import toppra.constraint
-    from toppra.interpolator import AbstractGeometricPath
 except ImportError:
     raise SystemExit('bench_urdf_plan: needs toppra and pinocchio: .venv/bin/pip install -r '
                      'requirements-bench.txt') from None
 
 URDF = ROOT / 'config' / 'ur5e.urdf'
-
-
-class JointPathForToppra(AbstractGeometricPath):
-    """Our joint path as a toppra geometric path: exact q(s), q'(s), q''(s)."""
-
-    def __init__(self, joint_path, length):
-        self._jp = joint_path
-        self._interval = np.array([0.0, float(length)])
-        self._cache = (None, None)
-
-    def __call__(self, path_positions, order=0):
-        s = np.asarray(path_positions, dtype=float)
-        scalar = s.ndim == 0
-        key = np.atleast_1d(s).tobytes()
-        if self._cache[0] != key:
-            js = self._jp.evaluate(np.atleast_1d(s))
-            self._cache = (key, (js.q, js.dq, js.ddq))
-        out = self._cache[1][order]
-        return out[0] if scalar else out
-
-    @property
-    def dof(self):
-        return self._jp.robot.dof
-
-    @property
-    def path_interval(self):
-        return self._interval
 
 
 def ours(robot, poses, grid):

@@ -7,6 +7,7 @@ quick discovery. Processes are stopped with SIGINT or SIGTERM and must exit 0 wi
 traceback.
 """
 
+import contextlib
 import os
 from pathlib import Path
 import random
@@ -66,6 +67,23 @@ def ros_environment() -> dict:
     return env
 
 
+@contextlib.contextmanager
+def ros_environment_set():
+    """Give a :func:`ros_environment`, also set in this process (its clients); restore after."""
+    env = ros_environment()
+    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: env[k] for k in keys})
+    try:
+        yield env
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
 class Process:
     """A started executable; its output goes to files (no pipe to fill)."""
 
@@ -109,16 +127,8 @@ class Process:
 @pytest.fixture(scope='module')
 def env():
     """Set the environment for this module's processes, also in this test process."""
-    env = ros_environment()
-    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
-    saved = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: env[k] for k in keys})
-    yield env
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
+    with ros_environment_set() as env:
+        yield env
 
 
 @pytest.fixture(scope='module')

@@ -27,7 +27,7 @@ from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
-from test_node_process import Process, ros2_run_path, ros_environment
+from test_node_process import Process, ros2_run_path, ros_environment_set
 
 from tpp_ros import paper
 from tpp_ros.ros import conversions
@@ -54,16 +54,8 @@ def planner_exe():
 @pytest.fixture(scope='module')
 def env():
     """One random domain for the module, set in this process too (for the clients)."""
-    env = ros_environment()
-    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
-    saved = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: env[k] for k in keys})
-    yield env
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
+    with ros_environment_set() as env:
+        yield env
 
 
 @pytest.fixture(scope='module')
