@@ -24,7 +24,12 @@ import numpy as np
 import yaml
 
 from tpp_ros.errors import TppError
+from tpp_ros.heap import keep_freed_memory
 from tpp_ros.robot.drives import Drives
+
+# Every plan needs a robot model: from here on numpy's freed temporaries stay in the heap
+# for the next ones instead of being faulted in again (see tpp_ros.heap).
+keep_freed_memory()
 
 _ANGLE_UNITS = {'deg': math.pi / 180.0, 'rad': 1.0}
 
