@@ -13,6 +13,8 @@ p_ss = d^2p/ds^2 (curvature vector), exactly (to rounding), not by finite differ
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from tpp_ros.errors import TppError
@@ -126,6 +128,20 @@ class Path:
         return Grid.uniform(self.piece_lengths, self.stop_junctions, intervals)
 
 
+@functools.lru_cache(maxsize=8)
+def _uniform_table(intervals: int) -> np.ndarray:
+    """Return the u grid of the arc-length table, 0 to 1 in ``intervals`` steps (read-only)."""
+    u = np.linspace(0.0, 1.0, intervals + 1)
+    u.flags.writeable = False
+    return u
+
+
+def _cross_rows(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (k, 3) arrays: np.cross's arithmetic without its overhead."""
+    return np.stack((u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]), axis=1)
+
+
 class LinePath(Path):
     """Straight line p(s) = p0 + s (p1 - p0)/|p1 - p0|."""
 
@@ -173,13 +189,13 @@ class BezierPath(Path):
         a, b, c = self._diff
         self._d2 = np.array([6.0 * (b - a), 6.0 * (c - b)])         # p_uu = d2[0] w + d2[1] u
         # p_u x p_uu = 18 (w^2 a x b + u w a x c + u^2 b x c).
-        self._cross = 18.0 * np.array([np.cross(a, b), np.cross(a, c), np.cross(b, c)])
+        self._cross = 18.0 * _cross_rows(self._diff[[0, 0, 1]], self._diff[[1, 2, 2]])
         # |p_u|^2 = sum_k speed2[k] w^(4-k) u^k: where p0 = p1 (a = 0) or p2 = p3 (c = 0) the
         # terms that vanish at that end are exact zeros, so |p_u| keeps its relative accuracy.
         self._speed2 = 9.0 * np.array([a @ a, 4.0 * (a @ b), 4.0 * (b @ b) + 2.0 * (a @ c),
                                        4.0 * (b @ c), c @ c])
         # Arc-length table s(u_j) on a uniform u grid, Gauss-Legendre on each interval.
-        self._u_table = np.linspace(0.0, 1.0, table_intervals + 1)
+        self._u_table = _uniform_table(table_intervals)
         seg = self._integrate_speed(self._u_table[:-1], self._u_table[1:])
         self._s_table = np.concatenate(([0.0], np.cumsum(seg)))
         self._v_table = self._speed(self._u_table)

@@ -268,34 +268,41 @@ def fit_branches(kin, s, qs, which='this IK branch') -> list:
     whole turns into its limits where it fits.
     """
     qs = np.asarray(qs, dtype=float)
-    step = np.diff(qs, axis=1)
-    step[..., kin.revolute] = wrap(step[..., kin.revolute])
-    q = qs[:, :1] + np.concatenate((np.zeros_like(qs[:, :1]), np.cumsum(step, axis=1)),
-                                   axis=1)
+    # Joint-major (B, n, N) copies: every step below runs along contiguous nodes (the same
+    # numbers as along the middle axis of (B, N, n), several times faster).
+    qt = np.ascontiguousarray(np.swapaxes(qs, 1, 2))
+    rev = kin.revolute
+    step = np.diff(qt, axis=2)
+    step[:, rev] = wrap(step[:, rev])
+    q = np.empty_like(qt)
+    q[:, :, 0] = qt[:, :, 0] + 0.0                        # -0.0 as +0.0, as q_0 + 0 has it
+    np.add(qt[:, :, :1], np.cumsum(step, axis=2), out=q[:, :, 1:])
     jump = np.zeros(q.shape[:1] + (0, 0), dtype=bool)
     if len(s) > 2:
-        step = np.abs(np.diff(q, axis=1))
-        typical = np.median(step, axis=1, keepdims=True) + 1e-9
-        jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)
+        step = np.abs(np.diff(q, axis=2))
+        typical = _median_last(step) + 1e-9
+        jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)      # (B, n, N-1)
     lo, hi = kin.position_min, kin.position_max
-    wraps = kin.revolute & np.isfinite(lo) & np.isfinite(hi)
+    wraps = rev & np.isfinite(lo) & np.isfinite(hi)
     with np.errstate(invalid='ignore'):
-        k_lo = np.ceil((lo - q.min(axis=1)) / (2.0 * np.pi) - _LIMIT_SLACK)
-        k_hi = np.floor((hi - q.max(axis=1)) / (2.0 * np.pi) + _LIMIT_SLACK)
+        k_lo = np.ceil((lo - q.min(axis=2)) / (2.0 * np.pi) - _LIMIT_SLACK)
+        k_hi = np.floor((hi - q.max(axis=2)) / (2.0 * np.pi) + _LIMIT_SLACK)
     fits = k_lo <= k_hi
     turns = np.where(fits & (k_lo >= 0), k_lo, np.where(fits & (k_hi <= 0), k_hi, 0.0))
-    q += np.where(wraps, 2.0 * np.pi * turns, 0.0)[:, None, :]
-    bad = (q < lo - _LIMIT_SLACK) | (q > hi + _LIMIT_SLACK)
+    q += np.where(wraps, 2.0 * np.pi * turns, 0.0)[:, :, None]
+    bad = (q < (lo - _LIMIT_SLACK)[:, None]) | (q > (hi + _LIMIT_SLACK)[:, None])
+    q = np.ascontiguousarray(np.swapaxes(q, 1, 2))                       # (B, N, n)
     out = []
     for b in range(len(q)):
         if jump[b].any():
-            k, j = np.argwhere(jump[b])[0]
+            k = int(np.argmax(jump[b].any(axis=0)))          # the first step, then joint
+            j = int(np.argmax(jump[b][:, k]))
             out.append((q[b], TppError(ErrorKind.SINGULAR, 'the IK branch is discontinuous '
                                        '(the path crosses a singularity)', s=s[k + 1],
                                        joint=kin.joint_names[j], joint_index=j)))
         elif bad[b].any():
-            j = int(np.argmax(bad[b].any(axis=0)))
-            k = int(np.argmax(bad[b][:, j]))
+            j = int(np.argmax(bad[b].any(axis=1)))
+            k = int(np.argmax(bad[b][j]))
             unit, scale = ('deg', np.degrees) if kin.revolute[j] else ('m', float)
             out.append((q[b], TppError(ErrorKind.JOINT_LIMIT, f'joint leaves its limits '
                                        f'[{scale(lo[j]):.1f}, {scale(hi[j]):.1f}] {unit} on '
@@ -304,6 +311,19 @@ def fit_branches(kin, s, qs, which='this IK branch') -> list:
         else:
             out.append((q[b], None))
     return out
+
+
+def _median_last(x: np.ndarray) -> np.ndarray:
+    """Return ``np.median(x, axis=-1, keepdims=True)`` to the bit, by one partition.
+
+    np.median's own checks and copies cost more than the partition on a few thousand
+    values; a NaN anywhere makes that median NaN, as np.median has it.
+    """
+    count = x.shape[-1]
+    middle = np.partition(x, [(count - 1) // 2, count // 2], axis=-1)
+    low, high = middle[..., (count - 1) // 2], middle[..., count // 2]
+    median = low if count % 2 else (low + high) / 2.0
+    return np.where(np.isnan(x).any(axis=-1), np.nan, median)[..., None]
 
 
 class SerialKinematics:
