@@ -62,9 +62,12 @@ def _fill_frames(robot: RobotModel, qT: np.ndarray, R: np.ndarray, o: np.ndarray
                  p: np.ndarray) -> None:
     """Write the frames of the configurations qT (n, N) into R, o and p (see ChainFrames)."""
     n = qT.shape[0]
-    rev = robot.revolute[:, None]
-    theta = np.where(rev, qT + robot.theta[:, None], robot.theta[:, None])
-    d = np.where(rev, robot.d[:, None], qT + robot.d[:, None])
+    if robot.revolute.all():                    # the offsets d are constants: no (n, N) copy
+        theta, d = qT + robot.theta[:, None], robot.d
+    else:
+        rev = robot.revolute[:, None]
+        theta = np.where(rev, qT + robot.theta[:, None], robot.theta[:, None])
+        d = np.where(rev, robot.d[:, None], qT + robot.d[:, None])
     ct, st = np.cos(theta), np.sin(theta)
     R[:, :, 0] = np.eye(3)[:, :, None]
     o[:, 0] = 0.0
@@ -256,18 +259,26 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     com = links.com[:, :, None]
     rc = links.lever[:, :, None]
     rev = robot.revolute[None, :, None, None]
+    sliding = not robot.revolute.all()          # else the prismatic terms are all zero
+
+    def revolute_only(x):
+        return np.where(rev, x, 0.0) if sliding else x
+
     qdd_z = qdd[None] * Z                                     # (3, n, k, N)
     if qd is not None:
         qd_z = qd[None] * Z
-        spin = np.where(rev, qd_z, 0.0)
+        spin = revolute_only(qd_z)
         omega = cumsum_links(spin)                           # of link i
         omega_prev = omega - spin
-        alpha = cumsum_links(np.where(rev, qdd_z + cross3(omega_prev, qd_z), 0.0))
-        step = (cross3(alpha, r) + cross3(omega, cross3(omega, r))
-                + np.where(rev, 0.0, qdd_z + 2.0 * cross3(omega_prev, qd_z)))
+        alpha = cumsum_links(revolute_only(qdd_z + cross3(omega_prev, qd_z)))
+        step = cross3(alpha, r) + cross3(omega, cross3(omega, r))
+        if sliding:
+            step += np.where(rev, 0.0, qdd_z + 2.0 * cross3(omega_prev, qd_z))
     else:
-        alpha = cumsum_links(np.where(rev, qdd_z, 0.0))
-        step = cross3(alpha, r) + np.where(rev, 0.0, qdd_z)
+        alpha = cumsum_links(revolute_only(qdd_z))
+        step = cross3(alpha, r)
+        if sliding:
+            step += np.where(rev, 0.0, qdd_z)
     acc_o = base_acc[:, None] + cumsum_links(step)          # origin of frame i+1
     acc_c = acc_o + cross3(alpha, rc)
     tensor = links.tensor[:, :, :, None]                     # (3, 3, n, 1, N)
@@ -283,7 +294,7 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     f = cumsum_links(force, reverse=True)
     moment = (cumsum_links(cross3(com, force) + moment_c, reverse=True)
               - cross3(origin, f))
-    load = np.where(rev, moment, f)
+    load = np.where(rev, moment, f) if sliding else moment
     tau = load[0] * Z[0] + load[1] * Z[1] + load[2] * Z[2]
     return tau + robot.actuator_inertia[:, None, None] * qdd
 
