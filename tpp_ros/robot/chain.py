@@ -132,27 +132,16 @@ def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.nda
     carrying axis i and V_i = sum_{j>=i} q_dot_j J_j the end point's velocity relative to
     o_i beyond the rotation omega_(i-1) (dz_i/dt = omega_(i-1) x z_i; the Jacobi identity
     folds dz_i/dt x (p - o_i) + z_i x (omega_(i-1) x (p - o_i)) into the first term).
+    Summed over i, both terms pair q_dot_a z_a with q_dot_b J_b: twice for a < b, once for
+    a = b, so J' q_dot = sum_b (omega_(b-1) + omega_b) x q_dot_b J_b, one cross product
+    on all links at once.
     """
-    n = robot.dof
     moved = qd * end_point_jacobian(robot, fr)                # q_dot_i J_i (3, n, N)
-    beyond = [None] * n                                       # V_i, summed from the tip
-    for i in range(n - 1, -1, -1):
-        beyond[i] = _add(None if i == n - 1 else beyond[i + 1], moved[:, i])
-    omega = None                                              # omega_(i-1) (None: zero)
-    acc = None
-    for i in range(n):
-        if omega is not None:
-            acc = _add(acc, cross3(omega, moved[:, i]))
-        if robot.revolute[i]:
-            turn = qd[i] * fr.z[:, i]                         # q_dot_i z_i
-            acc = _add(acc, cross3(turn, beyond[i]))
-            omega = _add(omega, turn)
-    return np.zeros_like(fr.p) if acc is None else acc
-
-
-def _add(a, b):
-    """Return a + b, None standing for zero."""
-    return b if a is None else a if b is None else a + b
+    turn = qd * fr.z[:, :robot.dof]                           # q_dot_i z_i
+    if not robot.revolute.all():
+        turn = np.where(robot.revolute[:, None], turn, 0.0)
+    omega = cumsum_links(turn)                                # omega_i
+    return cross3(omega + omega - turn, moved).sum(axis=1)
 
 
 def inverse3(J: np.ndarray):
