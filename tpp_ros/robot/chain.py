@@ -167,6 +167,13 @@ def inverse3(J: np.ndarray):
     return adj, det
 
 
+def det3(J: np.ndarray) -> np.ndarray:
+    """Return the determinants (N,) of 3x3 matrices J (3, 3, N), as :func:`inverse3` has them."""
+    return (J[0, 0] * (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1])
+            + J[0, 1] * (J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2])
+            + J[0, 2] * (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]))
+
+
 def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Return A v for A (3, 3, N) and v (3, N)."""
     return A[:, 0] * v[0] + A[:, 1] * v[1] + A[:, 2] * v[2]

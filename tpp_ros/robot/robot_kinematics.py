@@ -33,8 +33,8 @@ import numpy as np
 
 from tpp_ros.errors import ErrorKind, TppError
 from tpp_ros.robot import pose_ik
-from tpp_ros.robot.chain import chain_frames, end_point_bias, end_point_jacobian, inverse3, \
-    inverse_dynamics3, matvec3
+from tpp_ros.robot.chain import chain_frames, det3, end_point_bias, end_point_jacobian, \
+    inverse3, inverse_dynamics3, matvec3
 from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, Puma3rGeometry, \
     PUMA_BRANCHES
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
@@ -80,7 +80,7 @@ def smallest_singular_value3(J: np.ndarray) -> np.ndarray:
     sigma_min >= 2 |det J| / |J|_F^2 is cheap; the SVD is only taken where that bound is
     below the acceptance threshold.
     """
-    _, det = inverse3(J)
+    det = det3(J)
     frob2 = (J * J).reshape(9, -1).sum(axis=0)
     bound = 2.0 * np.abs(det) / np.maximum(frob2, 1e-300)
     low = bound < _SVD_BELOW * MIN_SINGULAR_VALUE
