@@ -62,6 +62,7 @@ def _fill_frames(robot: RobotModel, qT: np.ndarray, R: np.ndarray, o: np.ndarray
                  p: np.ndarray) -> None:
     """Write the frames of the configurations qT (n, N) into R, o and p (see ChainFrames)."""
     n = qT.shape[0]
+    qT = np.ascontiguousarray(qT)              # each joint's row contiguous (q is (N, n))
     if robot.revolute.all():                    # the offsets d are constants: no (n, N) copy
         theta, d = qT + robot.theta[:, None], robot.d
     else:
