@@ -4,9 +4,11 @@ A plan allocates and frees thousands of numpy temporaries of tens of kB to a few
 default glibc hands the top of its heap back to the kernel as soon as more than 128 kB-2 MB
 of it is free (``M_TRIM_THRESHOLD``), and serves blocks above 128 kB-32 MB by a fresh
 ``mmap`` (``M_MMAP_THRESHOLD``); the next temporary then faults its pages in again, zeroed
-by the kernel. On this project's machine that page traffic was most of the reduced dynamics'
-time (1.06 -> 0.41 ms at N = 1000, 12.1 -> 3.3 ms at N = 10000) and half of a plan at
-N = 10000 (38 -> 19 ms).
+by the kernel. glibc raises both thresholds by itself after large blocks are freed, so a loop
+of identical plans mostly escapes this, but a process that plans different grids (a node
+serving requests) does not. The paper's example, alternating N = 1000, 10000, 100, the plan at
+N = 10000 took 31-36 ms, 20 ms with the thresholds raised (the reduced dynamics alone, timed
+in a loop: 1.06 -> 0.41 ms at N = 1000).
 
 :func:`keep_freed_memory` raises both thresholds for the whole process (``mallopt``). The
 price is that up to TRIM_THRESHOLD of freed memory stays with the process after a large plan.
