@@ -111,9 +111,9 @@ class JointSamples:
 
 #: Fields of a frames record without the batch axis (the SerialFrames principal moments).
 _UNBATCHED = frozenset({'moments'})
-#: Nodes per pass of the pointwise kinematics (Jacobians, their inverses, J' q'): the
-#: temporaries of a pass then stay in the CPU cache.
-CHUNK = 4096
+#: Nodes per pass of the pointwise kinematics (Jacobians, their inverses, J' q'), so that
+#: the temporaries of a pass stay near the CPU (as tpp_ros.robot.chain.FRAMES_CHUNK).
+CHUNK = 16384
 
 
 def _chunks(count: int):

@@ -42,8 +42,9 @@ _SOLVE_ITERATIONS = 100
 #: each of at most _RECENT_POSITIONS positions (some 2 MB).
 _RECENT = 4
 _RECENT_POSITIONS = 25_000
-#: Positions per evaluation pass of a Bezier path: its (8, n) temporaries stay in the cache.
-_CHUNK = 4096
+#: Positions per evaluation pass of a Bezier path, so that its (8, n) temporaries stay near
+#: the CPU (as tpp_ros.robot.chain.FRAMES_CHUNK).
+_CHUNK = 16384
 
 
 def _check_points(points, count=None) -> np.ndarray:

@@ -41,8 +41,9 @@ class ChainFrames:
         return self.R[:, 2]
 
 
-#: Configurations per pass of :func:`chain_frames`: its temporaries stay in the CPU cache.
-FRAMES_CHUNK = 4096
+#: Configurations per pass of :func:`chain_frames`, so that the temporaries of a pass stay
+#: near the CPU (16384 timed fastest from 10^4 to 10^5 nodes, with tpp_ros.heap's settings).
+FRAMES_CHUNK = 16384
 
 
 def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:

@@ -25,8 +25,9 @@ import numpy as np
 from tpp_ros.robot.chain import chain_frames, ChainFrames, cross3, cumsum_links, link_centres
 from tpp_ros.robot.model import RobotModel
 
-#: Nodes per recursion: its (3, n, 2, N) temporaries then stay in the CPU cache.
-CHUNK = 4096
+#: Nodes per recursion, so that its (3, n, 2, N) temporaries stay near the CPU (as
+#: tpp_ros.robot.chain.FRAMES_CHUNK).
+CHUNK = 16384
 
 
 def reduced_dynamics(robot: RobotModel, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
