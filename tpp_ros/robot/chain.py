@@ -41,8 +41,9 @@ class ChainFrames:
         return self.R[:, 2]
 
 
-#: Configurations per pass of :func:`chain_frames`: its temporaries stay in the CPU cache.
-FRAMES_CHUNK = 4096
+#: Configurations per pass of :func:`chain_frames`, so that the temporaries of a pass stay
+#: near the CPU (16384 timed fastest from 10^4 to 10^5 nodes, with tpp_ros.heap's settings).
+FRAMES_CHUNK = 16384
 
 
 def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
@@ -62,9 +63,13 @@ def _fill_frames(robot: RobotModel, qT: np.ndarray, R: np.ndarray, o: np.ndarray
                  p: np.ndarray) -> None:
     """Write the frames of the configurations qT (n, N) into R, o and p (see ChainFrames)."""
     n = qT.shape[0]
-    rev = robot.revolute[:, None]
-    theta = np.where(rev, qT + robot.theta[:, None], robot.theta[:, None])
-    d = np.where(rev, robot.d[:, None], qT + robot.d[:, None])
+    qT = np.ascontiguousarray(qT)              # each joint's row contiguous (q is (N, n))
+    if robot.revolute.all():                    # the offsets d are constants: no (n, N) copy
+        theta, d = qT + robot.theta[:, None], robot.d
+    else:
+        rev = robot.revolute[:, None]
+        theta = np.where(rev, qT + robot.theta[:, None], robot.theta[:, None])
+        d = np.where(rev, robot.d[:, None], qT + robot.d[:, None])
     ct, st = np.cos(theta), np.sin(theta)
     R[:, :, 0] = np.eye(3)[:, :, None]
     o[:, 0] = 0.0
@@ -129,27 +134,16 @@ def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.nda
     carrying axis i and V_i = sum_{j>=i} q_dot_j J_j the end point's velocity relative to
     o_i beyond the rotation omega_(i-1) (dz_i/dt = omega_(i-1) x z_i; the Jacobi identity
     folds dz_i/dt x (p - o_i) + z_i x (omega_(i-1) x (p - o_i)) into the first term).
+    Summed over i, both terms pair q_dot_a z_a with q_dot_b J_b: twice for a < b, once for
+    a = b, so J' q_dot = sum_b (omega_(b-1) + omega_b) x q_dot_b J_b, one cross product
+    on all links at once.
     """
-    n = robot.dof
     moved = qd * end_point_jacobian(robot, fr)                # q_dot_i J_i (3, n, N)
-    beyond = [None] * n                                       # V_i, summed from the tip
-    for i in range(n - 1, -1, -1):
-        beyond[i] = _add(None if i == n - 1 else beyond[i + 1], moved[:, i])
-    omega = None                                              # omega_(i-1) (None: zero)
-    acc = None
-    for i in range(n):
-        if omega is not None:
-            acc = _add(acc, cross3(omega, moved[:, i]))
-        if robot.revolute[i]:
-            turn = qd[i] * fr.z[:, i]                         # q_dot_i z_i
-            acc = _add(acc, cross3(turn, beyond[i]))
-            omega = _add(omega, turn)
-    return np.zeros_like(fr.p) if acc is None else acc
-
-
-def _add(a, b):
-    """Return a + b, None standing for zero."""
-    return b if a is None else a if b is None else a + b
+    turn = qd * fr.z[:, :robot.dof]                           # q_dot_i z_i
+    if not robot.revolute.all():
+        turn = np.where(robot.revolute[:, None], turn, 0.0)
+    omega = cumsum_links(turn)                                # omega_i
+    return cross3(omega + omega - turn, moved).sum(axis=1)
 
 
 def inverse3(J: np.ndarray):
@@ -173,6 +167,13 @@ def inverse3(J: np.ndarray):
     cofactor(adj[2, 2], J[0, 0], J[1, 1], J[0, 1], J[1, 0])
     adj /= np.where(det != 0.0, det, 1.0)
     return adj, det
+
+
+def det3(J: np.ndarray) -> np.ndarray:
+    """Return the determinants (N,) of 3x3 matrices J (3, 3, N), as :func:`inverse3` has them."""
+    return (J[0, 0] * (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1])
+            + J[0, 1] * (J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2])
+            + J[0, 2] * (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]))
 
 
 def matvec3(A: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -256,18 +257,26 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     com = links.com[:, :, None]
     rc = links.lever[:, :, None]
     rev = robot.revolute[None, :, None, None]
+    sliding = not robot.revolute.all()          # else the prismatic terms are all zero
+
+    def revolute_only(x):
+        return np.where(rev, x, 0.0) if sliding else x
+
     qdd_z = qdd[None] * Z                                     # (3, n, k, N)
     if qd is not None:
         qd_z = qd[None] * Z
-        spin = np.where(rev, qd_z, 0.0)
+        spin = revolute_only(qd_z)
         omega = cumsum_links(spin)                           # of link i
         omega_prev = omega - spin
-        alpha = cumsum_links(np.where(rev, qdd_z + cross3(omega_prev, qd_z), 0.0))
-        step = (cross3(alpha, r) + cross3(omega, cross3(omega, r))
-                + np.where(rev, 0.0, qdd_z + 2.0 * cross3(omega_prev, qd_z)))
+        alpha = cumsum_links(revolute_only(qdd_z + cross3(omega_prev, qd_z)))
+        step = cross3(alpha, r) + cross3(omega, cross3(omega, r))
+        if sliding:
+            step += np.where(rev, 0.0, qdd_z + 2.0 * cross3(omega_prev, qd_z))
     else:
-        alpha = cumsum_links(np.where(rev, qdd_z, 0.0))
-        step = cross3(alpha, r) + np.where(rev, 0.0, qdd_z)
+        alpha = cumsum_links(revolute_only(qdd_z))
+        step = cross3(alpha, r)
+        if sliding:
+            step += np.where(rev, 0.0, qdd_z)
     acc_o = base_acc[:, None] + cumsum_links(step)          # origin of frame i+1
     acc_c = acc_o + cross3(alpha, rc)
     tensor = links.tensor[:, :, :, None]                     # (3, 3, n, 1, N)
@@ -283,7 +292,7 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
     f = cumsum_links(force, reverse=True)
     moment = (cumsum_links(cross3(com, force) + moment_c, reverse=True)
               - cross3(origin, f))
-    load = np.where(rev, moment, f)
+    load = np.where(rev, moment, f) if sliding else moment
     tau = load[0] * Z[0] + load[1] * Z[1] + load[2] * Z[2]
     return tau + robot.actuator_inertia[:, None, None] * qdd
 
