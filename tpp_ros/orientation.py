@@ -68,39 +68,78 @@ _LOG_SWITCH = 0.05
 _LOG_MIN_COS = -1.0 + 5e-13
 
 
-def _series_jet(coeff, x):
-    """Return P(x), P'(x), P''(x) of the power series ``coeff`` (lowest first), by Horner."""
-    p, dp, ddp = np.full_like(x, coeff[-1]), np.zeros_like(x), np.zeros_like(x)
-    for c in coeff[-2::-1]:
-        ddp = ddp * x + 2.0 * dp
-        dp = dp * x + p
-        p = p * x + c
-    return p, dp, ddp
+def _derivative_rows(coeff) -> np.ndarray:
+    """Rows (3, n) giving P, P', P'' of the power series ``coeff`` (lowest first) on x^0..x^n-1.
+
+    ``P' = sum_m (m+1) c_(m+1) x^m`` and ``P'' = sum_m (m+1)(m+2) c_(m+2) x^m``.
+    """
+    n = len(coeff)
+    m = np.arange(n, dtype=float)
+    rows = np.zeros((3, n))
+    rows[0] = coeff
+    rows[1, :-1] = (m[:-1] + 1.0) * coeff[1:]
+    rows[2, :-2] = (m[:-2] + 1.0) * (m[:-2] + 2.0) * coeff[2:]
+    return rows
+
+
+#: The two series as :func:`_derivative_rows`.
+_EXP_ROWS = _derivative_rows(_EXP_SERIES)
+_LOG_ROWS = _derivative_rows(_LOG_SERIES)
+
+
+def _series_jet(rows, x):
+    """Return P(x), P'(x), P''(x) of a power series given as :func:`_derivative_rows`.
+
+    The powers x^0..x^n-1 by one cumulative product, then one matrix product for all three:
+    a handful of numpy calls whatever the number of terms (the series are used where x is
+    small, so every term is smaller than the one before and the plain sum is as accurate as
+    Horner's scheme).
+    """
+    x = np.asarray(x, dtype=float)
+    powers = np.empty((rows.shape[1],) + x.shape)
+    powers[0] = 1.0
+    powers[1:] = x
+    np.cumprod(powers, axis=0, out=powers)
+    return (rows @ powers.reshape(rows.shape[1], -1)).reshape((3,) + x.shape)
+
+
+def _hamilton_matrix() -> np.ndarray:
+    """Hamilton's rule as a matrix (16, 4): ``L(a)[i, j] = sum_k M[4 i + j, k] a_k``.
+
+    ``a b = L(a) b`` (xyzw order); the entries are 0 and +-1, so L(a) is exact.
+    """
+    rule = (((3, 1), (2, -1), (1, 1), (0, 1)),       # x: aw bx - az by + ay bz + ax bw
+            ((2, 1), (3, 1), (0, -1), (1, 1)),       # y: az bx + aw by - ax bz + ay bw
+            ((1, -1), (0, 1), (3, 1), (2, 1)),       # z: -ay bx + ax by + aw bz + az bw
+            ((0, -1), (1, -1), (2, -1), (3, 1)))     # w: -ax bx - ay by - az bz + aw bw
+    matrix = np.zeros((16, 4))
+    for i, row in enumerate(rule):
+        for j, (k, sign) in enumerate(row):
+            matrix[4 * i + j, k] = sign
+    return matrix
+
+
+_LEFT = _hamilton_matrix()
+
+
+def _left(a):
+    """Return L(a) (4, 4, ...) of quaternions a stored component first (4, ...)."""
+    a = np.asarray(a, dtype=float)
+    return (_LEFT @ a.reshape(4, -1)).reshape((4, 4) + a.shape[1:])
+
+
+def _apply_left(left, b):
+    """Return L(a) b (4, ...) for L(a) from :func:`_left` and quaternions b (4, ...)."""
+    return np.einsum('ij...,j...->i...', left, b)
 
 
 def _mul(a, b):
-    """Hamilton product of quaternions stored component first, (4, ...), broadcasting."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    out = np.empty((4,) + np.broadcast_shapes(ax.shape, bx.shape))
-    x, y, z, w = out
-    np.multiply(aw, bx, out=x)
-    x += ax * bw
-    x += ay * bz
-    x -= az * by
-    np.multiply(aw, by, out=y)
-    y -= ax * bz
-    y += ay * bw
-    y += az * bx
-    np.multiply(aw, bz, out=z)
-    z += ax * by
-    z -= ay * bx
-    z += az * bw
-    np.multiply(aw, bw, out=w)
-    w -= ax * bx
-    w -= ay * by
-    w -= az * bz
-    return out
+    """Hamilton product of quaternions stored component first, (4, ...), broadcasting.
+
+    As L(a) b: one matrix product and one contraction, whatever the batch shape (numpy's
+    call cost, not the arithmetic, dominates on a few thousand quaternions).
+    """
+    return _apply_left(_left(a), b)
 
 
 def multiply(a, b):
@@ -168,7 +207,7 @@ def _log_factor(c):
     e = 1.0 - c
     small = e < _LOG_SWITCH
     if small.all():                                   # d/dc = -d/de for the series
-        k, k_e, k_ee = _series_jet(_LOG_SERIES, e)
+        k, k_e, k_ee = _series_jet(_LOG_ROWS, e)
         return k, -k_e, k_ee
     cc = np.where(small, 0.0, c)                      # a safe value where the series is used
     s2 = 1.0 - cc * cc
@@ -177,7 +216,7 @@ def _log_factor(c):
     k_cc = (k + 3.0 * cc * k_c) / s2
     if not small.any():
         return k, k_c, k_cc
-    ser, ser_e, ser_ee = _series_jet(_LOG_SERIES, np.where(small, e, 0.0))
+    ser, ser_e, ser_ee = _series_jet(_LOG_ROWS, np.where(small, e, 0.0))
     return np.where(small, ser, k), np.where(small, -ser_e, k_c), np.where(small, ser_ee, k_cc)
 
 
@@ -185,7 +224,7 @@ def _exp_factor(w):
     """Return f(w) = sin(sqrt w)/sqrt w and its first two derivatives in w."""
     small = w < _EXP_SWITCH
     if small.all():
-        return _series_jet(_EXP_SERIES, w)
+        return _series_jet(_EXP_ROWS, w)
     t = np.sqrt(np.where(small, 1.0, w))
     sin, cos = np.sin(t), np.cos(t)
     f = sin / t
@@ -193,7 +232,7 @@ def _exp_factor(w):
     f_ww = (3.0 * sin - 3.0 * t * cos - t * t * sin) / (4.0 * t ** 5)
     if not small.any():
         return f, f_w, f_ww
-    ser, ser_w, ser_ww = _series_jet(_EXP_SERIES, np.where(small, w, 0.0))
+    ser, ser_w, ser_ww = _series_jet(_EXP_ROWS, np.where(small, w, 0.0))
     return np.where(small, ser, f), np.where(small, ser_w, f_w), np.where(small, ser_ww, f_ww)
 
 
@@ -201,14 +240,15 @@ def _exp_factor(w):
 # the derivative (value, d/du, d2/du2); a vector jet (3, 3, ...); a scalar jet (3, ...).
 
 def _jet_mul(a, b):
-    """Leibniz's rule for quaternion jets a, b (4, 3, ...), in three broadcast products.
+    """Leibniz's rule for quaternion jets a, b (4, 3, ...), with L(a) formed once.
 
-    ``(a0 b0, a1 b0, a2 b0)``, ``(a0 b1, a1 b1)`` and ``a0 b2`` on views, without copies.
+    ``(a0 b0, a1 b0, a2 b0)``, ``(a0 b1, a1 b1)`` and ``a0 b2`` on views of L(a) and b.
     """
-    out = _mul(a, b[:, 0:1])
-    once = _mul(a[:, 0:2], b[:, 1:2])
+    left = _left(a)
+    out = _apply_left(left, b[:, 0:1])
+    once = _apply_left(left[:, :, 0:2], b[:, 1:2])
     out[:, 1] += once[:, 0]
-    out[:, 2] += 2.0 * once[:, 1] + _mul(a[:, 0:1], b[:, 2:3])[:, 0]
+    out[:, 2] += 2.0 * once[:, 1] + _apply_left(left[:, :, 0:1], b[:, 2:3])[:, 0]
     return out
 
 
