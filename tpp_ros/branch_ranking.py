@@ -76,7 +76,12 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
     try:
         require_task(kin, dim, f'{robot.source}: ' if robot.source else '')
         task = task_of(path, s, piece)
-        solved = [(name, q) for name, q in kin.candidates(task, s, 'auto') if name in names]
+        solved, checked = [], {}
+        for name, q in kin.candidates(task, s, 'auto'):
+            if name in names:
+                solved.append((name, q))
+                # The frames the closed form's check computed, for the frames of all below.
+                checked[name] = getattr(kin, 'checked_frames', lambda _: None)(q)
         # The solved branches fitted together; an unsolved one (no q) alone, for its refusal.
         arrays = [k for k, (_, q) in enumerate(solved) if isinstance(q, np.ndarray)]
         together = dict(zip(arrays, kin.fit_branches(
@@ -97,7 +102,7 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
         order = list(fitted)
         per_node = len(s)
         q = np.concatenate([fitted[name] for name in order])
-        frames = kin.frames(q)
+        frames = _frames_of_all(kin, q, [checked.get(name) for name in order])
         J = kin.task_jacobian(frames, dim)
         sv = kin.smallest_singular_value(J)
         tiled = TaskSamples(*(None if x is None else np.concatenate([x] * len(order))
@@ -124,6 +129,24 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
             except TppError as exc:
                 failures[name] = exc
     return built, failures
+
+
+def _frames_of_all(kin, q, checked):
+    """Frames of the branches' q (B N, n) laid end to end; ``checked`` their check's frames.
+
+    Fitted to the limits, a branch is whole turns from its closed form, so the frames its
+    check computed are its own: the check's pass itself when it held exactly these branches
+    in this order, else its parts joined, else (no check's frames) computed.
+    """
+    if any(c is None for c in checked):
+        return kin.frames(q)
+    together = checked[0].together
+    per_node = len(q) // len(checked)
+    if together.tool_p.shape[-1] == len(q) and all(
+            c.together is together and c.part.start == k * per_node
+            for k, c in enumerate(checked)):
+        return together
+    return frames_joined([c.branch() for c in checked])
 
 
 def _segment(samples: JointSamples, nodes: slice, s: np.ndarray) -> JointSamples:

@@ -29,6 +29,8 @@ The joint path (``tpp_ros.joint_path``) is written against this interface only.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tpp_ros.errors import ErrorKind, TppError
@@ -319,7 +321,7 @@ class SerialKinematics:
         self.position_min = chain.position_min
         self.position_max = chain.position_max
         self._last_task = None    # _KeptBranches of the last task
-        self._frames_of = None    # (q, its SerialFrames or None) of the last closed form
+        self._frames_of = None    # (q, its CheckedFrames or None) of the last closed form
 
     def task_dims(self):
         """Task dimensions this chain can follow: (3,) for 3 joints, (6,) for 6."""
@@ -343,8 +345,17 @@ class SerialKinematics:
         """
         known, self._frames_of = self._frames_of, None
         if known is not None and known[0] is q and known[1] is not None:
-            return known[1]
+            return known[1].branch()
         return serial_frames(self.chain, q)
+
+    def checked_frames(self, q):
+        """Return the :class:`CheckedFrames` of a q the closed form just returned, or None.
+
+        Unlike :meth:`frames` it leaves the record in place: the ranking takes the frames of
+        all branches checked together as one record (``branch_ranking.build_branches``).
+        """
+        known = self._frames_of
+        return known[1] if known is not None and known[0] is q else None
 
     def tool_pose(self, q):
         """Tool position (N, 3) and rotation (N, 3, 3)."""
@@ -477,6 +488,8 @@ class SerialKinematics:
         return kept
 
     def _solve_branches(self, task, s, names, kept=None):
+        if kept is not None and kept.all_at_once:
+            kept.check(names)           # one forward kinematics pass, in the order tried
         for name in names:
             self._frames_of = None
             if kept is None:
@@ -538,13 +551,16 @@ class _KeptBranches:
         self.unpolished = {}       # name -> BranchSolution
         self._checked = {}         # name -> (BranchSolution, SerialFrames or None)
 
-    def checked(self, name):
-        """Return the branch, checked as :func:`closed_form` checks, and the frames of its q."""
-        if name not in self._checked:
-            names = [other for other in self.unpolished if other not in self._checked] \
-                if self.all_at_once and self._checked else [name]
+    def check(self, names):
+        """Check the solved branches ``names`` not checked yet, all in one pass."""
+        names = [name for name in names if name not in self._checked]
+        if names:
             self._checked.update(_checked_closed_forms(
-                self.chain, self.p, self.R, {other: self.unpolished[other] for other in names}))
+                self.chain, self.p, self.R, {name: self.unpolished[name] for name in names}))
+
+    def checked(self, name):
+        """Return the branch, checked as :func:`closed_form` checks, and its CheckedFrames."""
+        self.check([name])
         return self._checked[name]
 
 
@@ -560,14 +576,36 @@ def closed_form(chain, p, R, name, unpolished=None):
 
 
 def _checked_closed_form(chain, p, R, name, unpolished=None):
-    """Return one branch checked as by closed_form and the frames of its q (None if polished)."""
+    """Return one branch checked as by closed_form and the CheckedFrames of its q (or None)."""
     if unpolished is None:
         unpolished = pose_ik.closed_form_unpolished(chain, p, R, (name,))[name]
     return _checked_closed_forms(chain, p, R, {name: unpolished})[name]
 
 
+@dataclass(frozen=True)
+class CheckedFrames:
+    """The frames of a closed-form branch, as its check computed them.
+
+    ``together`` (SerialFrames) holds the configurations of every branch checked in the same
+    pass, laid end to end; ``part`` (a slice) is this branch's.
+    """
+
+    together: object
+    part: slice
+
+    def branch(self):
+        """Return this branch's frames (SerialFrames), contiguous."""
+        if self.part == slice(0, _node_count(self.together)):
+            return self.together
+        return _frames_part(self.together, self.part)
+
+
+def _node_count(frames) -> int:
+    return frames.tool_p.shape[-1]
+
+
 def _checked_closed_forms(chain, p, R, solutions):
-    """Check unpolished ``solutions`` at once: {name: (BranchSolution, frames or None)}.
+    """Check unpolished ``solutions`` at once: {name: (BranchSolution, CheckedFrames or None)}.
 
     The check's forward kinematics is the full frames pass, so that the joint path can use
     it for the branch (q moved by whole turns has the same frames); a branch polished
@@ -584,7 +622,7 @@ def _checked_closed_forms(chain, p, R, solutions):
         sol = solutions[name]
         part = slice(i * N, (i + 1) * N)
         q, valid = sol.q, sol.valid.copy()
-        frames = _frames_part(frames_all, part) if len(names) > 1 else frames_all
+        frames = CheckedFrames(frames_all, part)
         miss = valid & ~agree[part]
         if miss.any():
             fix = pose_ik.pose_ik(chain, p[miss], R[miss], q[miss], iterations=2, max_step=0.05)
