@@ -278,6 +278,9 @@ class PosePiece:
         only if omega_u = 0 there too; its limit is then +-alpha_u/|m_uu|, which needs m_uu != 0.
         """
         u = np.array([0.0, 1.0])
+        if self.position is not None and not any(
+                self._tiny(np.linalg.norm(m_u)) for m_u in self._metric(u, None, None)[0]):
+            return            # the position moves at both ends: nothing to check (the usual)
         _, omega_u, alpha_u = self.orientation.evaluate(u)
         m_u, m_uu = self._metric(u, omega_u, alpha_u)
         for k, end in enumerate(('start', 'end')):
