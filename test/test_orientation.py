@@ -135,6 +135,17 @@ def test_bezier_angular_velocity_and_acceleration_vs_finite_differences(seed):
     _fd_check(path, _interior(path))
 
 
+@pytest.mark.parametrize('seed', range(3))
+def test_many_samples_and_few_give_the_same_rates(seed):
+    """Quaternion products take two forms by batch size (orientation._LEFT_MAX): they agree."""
+    curve = OrientationCurve(normalize_quaternions(_quats(4, seed)))
+    u = np.linspace(0.0, 1.0, 1001)
+    whole = curve.evaluate(u)
+    for part in np.array_split(np.arange(len(u)), 40):
+        for big, small in zip(whole, curve.evaluate(u[part])):
+            np.testing.assert_allclose(big[part], small, rtol=1e-14, atol=1e-14)
+
+
 def test_half_turns_between_neighbours():
     """180 deg between neighbouring controls (q_k . q_k+1 = 0): the closed forms far from 1."""
     half_turn = Rotation.from_rotvec([0.0, np.pi, 0.0])

@@ -90,16 +90,17 @@ _LOG_ROWS = _derivative_rows(_LOG_SERIES)
 def _series_jet(rows, x):
     """Return P(x), P'(x), P''(x) of a power series given as :func:`_derivative_rows`.
 
-    The powers x^0..x^n-1 by one cumulative product, then one matrix product for all three:
-    a handful of numpy calls whatever the number of terms (the series are used where x is
+    The powers x^0..x^n-1 (one product each; ``np.cumprod`` along the first axis is several
+    times slower), then one matrix product for all three (the series are used where x is
     small, so every term is smaller than the one before and the plain sum is as accurate as
     Horner's scheme).
     """
     x = np.asarray(x, dtype=float)
     powers = np.empty((rows.shape[1],) + x.shape)
     powers[0] = 1.0
-    powers[1:] = x
-    np.cumprod(powers, axis=0, out=powers)
+    powers[1] = x
+    for k in range(2, len(powers)):
+        np.multiply(powers[k - 1], x, out=powers[k])
     return (rows @ powers.reshape(rows.shape[1], -1)).reshape((3,) + x.shape)
 
 
@@ -133,13 +134,43 @@ def _apply_left(left, b):
     return np.einsum('ij...,j...->i...', left, b)
 
 
-def _mul(a, b):
-    """Hamilton product of quaternions stored component first, (4, ...), broadcasting.
+#: Up to this many numbers in a, a b is formed as L(a) b (one matrix product and one
+#: contraction: on few quaternions numpy's call cost dominates); beyond, component by
+#: component, whose temporaries are a quarter of L(a)'s (on 1000 nodes L(a) costs more in
+#: memory traffic than the calls it saves).
+_LEFT_MAX = 8192
 
-    As L(a) b: one matrix product and one contraction, whatever the batch shape (numpy's
-    call cost, not the arithmetic, dominates on a few thousand quaternions).
-    """
-    return _apply_left(_left(a), b)
+
+def _mul(a, b):
+    """Hamilton product of quaternions stored component first, (4, ...), broadcasting."""
+    if np.size(a) <= _LEFT_MAX:
+        return _apply_left(_left(a), b)
+    return _mul_components(a, b)
+
+
+def _mul_components(a, b):
+    """Hamilton product of quaternions stored component first, (4, ...), component by component."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    out = np.empty((4,) + np.broadcast_shapes(ax.shape, bx.shape))
+    x, y, z, w = out
+    np.multiply(aw, bx, out=x)
+    x += ax * bw
+    x += ay * bz
+    x -= az * by
+    np.multiply(aw, by, out=y)
+    y -= ax * bz
+    y += ay * bw
+    y += az * bx
+    np.multiply(aw, bz, out=z)
+    z += ax * by
+    z -= ay * bx
+    z += az * bw
+    np.multiply(aw, bw, out=w)
+    w -= ax * bx
+    w -= ay * by
+    w -= az * bz
+    return out
 
 
 def multiply(a, b):
@@ -240,15 +271,23 @@ def _exp_factor(w):
 # the derivative (value, d/du, d2/du2); a vector jet (3, 3, ...); a scalar jet (3, ...).
 
 def _jet_mul(a, b):
-    """Leibniz's rule for quaternion jets a, b (4, 3, ...), with L(a) formed once.
+    """Leibniz's rule for quaternion jets a, b (4, 3, ...), in three broadcast products.
 
-    ``(a0 b0, a1 b0, a2 b0)``, ``(a0 b1, a1 b1)`` and ``a0 b2`` on views of L(a) and b.
+    ``(a0 b0, a1 b0, a2 b0)``, ``(a0 b1, a1 b1)`` and ``a0 b2`` on views (with L(a) formed
+    once for all three on small jets, see :data:`_LEFT_MAX`).
     """
-    left = _left(a)
-    out = _apply_left(left, b[:, 0:1])
-    once = _apply_left(left[:, :, 0:2], b[:, 1:2])
+    if a.size <= _LEFT_MAX:
+        left = _left(a)
+
+        def times(orders, x):
+            return _apply_left(left[:, :, orders], x)
+    else:
+        def times(orders, x):
+            return _mul_components(a[:, orders], x)
+    out = times(slice(0, 3), b[:, 0:1])
+    once = times(slice(0, 2), b[:, 1:2])
     out[:, 1] += once[:, 0]
-    out[:, 2] += 2.0 * once[:, 1] + _apply_left(left[:, :, 0:1], b[:, 2:3])[:, 0]
+    out[:, 2] += 2.0 * once[:, 1] + times(slice(0, 1), b[:, 2:3])[:, 0]
     return out
 
 
