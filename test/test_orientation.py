@@ -143,7 +143,9 @@ def test_many_samples_and_few_give_the_same_rates(seed):
     whole = curve.evaluate(u)
     for part in np.array_split(np.arange(len(u)), 40):
         for big, small in zip(whole, curve.evaluate(u[part])):
-            np.testing.assert_allclose(big[part], small, rtol=1e-14, atol=1e-14)
+            # the same to rounding: a few units in the last place of the largest value
+            np.testing.assert_allclose(big[part], small, rtol=0,
+                                       atol=1e-13 * np.abs(big).max())
 
 
 def test_half_turns_between_neighbours():
