@@ -14,7 +14,7 @@ from planning_fixtures import assert_built_together_as_alone
 import pytest
 
 from tpp_ros import planner
-from tpp_ros.branch_ranking import build_branches, rank_stacked
+from tpp_ros.branch_ranking import build_branches, rank_stacked, ranking_grid
 from tpp_ros.errors import TppError
 from tpp_ros.joint_path import branch_names, JointPath
 from tpp_ros.paper import CONTROL_POINTS
@@ -396,6 +396,30 @@ def test_auto_on_the_ur5e_is_the_fastest_of_its_eight_branches():
     for name in ranking.times:
         alone = planner._grid_time(arm, chosen.path, options, name, built[name])
         assert ranking.times[name] == pytest.approx(alone, rel=1e-9, abs=1e-12)
+
+
+def test_the_ranking_grid_takes_nodes_of_the_requested_one():
+    """ranking_grid: the ranking nodes taken from the requested grid (one path evaluation).
+
+    Where 100 ranking intervals divide the requested ones, the nodes are every k-th of the
+    requested grid (the same positions as path.grid(100) to rounding) and the task is the
+    path's own there (to rounding: its batch is another); where they do not, the plain
+    ranking grid, evaluated by the ranking.
+    """
+    path = pose_path_from_poses(bezier_poses('ur5e'))
+    plain = path.grid(planner.RANK_GRID_POINTS)
+    grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, 1000)
+    full = path.grid(1000)
+    np.testing.assert_array_equal(grid.s, full.s[::10])
+    np.testing.assert_allclose(grid.s, plain.s, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(grid.piece, plain.piece)
+    ev = pose_path_from_poses(bezier_poses('ur5e')).evaluate(grid.s, grid.piece)
+    for got, want in zip(task, (ev.p, ev.rotation, ev.x_s, ev.x_ss)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
+    for intervals in (1050, planner.RANK_GRID_POINTS):
+        grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, intervals)
+        assert task is None
+        np.testing.assert_array_equal(grid.s, plain.s)
 
 
 def test_the_ur5e_branches_built_together_equal_each_built_alone():

@@ -38,6 +38,7 @@ from tpp_ros.planning.constraints import build_constraints, ConstraintRows
 from tpp_ros.planning.grid import Grid
 from tpp_ros.planning.phase_plane import require_holding, time_optimal_profile
 from tpp_ros.robot.robot_kinematics import require_task
+from tpp_ros.task_path import PosePath
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,32 @@ class StackedRanking:
     alone: tuple
 
 
-def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
+def ranking_grid(path, intervals: int, full_intervals: int) -> tuple:
+    """Return the ranking grid of ``intervals`` and the task path on it, or None.
+
+    A pose path keeps its last evaluation (``PosePath.evaluate``): where every piece's
+    ranking intervals divide its intervals on the requested grid, the ranking nodes are
+    nodes of the requested grid (the same positions to rounding), so the path is evaluated
+    there once, for the ranking (a subset) and the requested grid's joint path (the kept
+    evaluation). The grid returned then has the requested grid's positions of those nodes.
+    """
+    grid = path.grid(intervals)
+    if not isinstance(path, PosePath) or full_intervals == intervals:
+        return grid, None
+    full = path.grid(full_intervals)
+    counts = np.bincount(grid.piece) - 1                   # intervals of each piece
+    full_counts = np.bincount(full.piece, minlength=len(counts)) - 1
+    if len(full_counts) != len(counts) or np.any(full_counts % counts):
+        return grid, None
+    first = np.cumsum(counts + 1) - (counts + 1)           # first node of each piece
+    full_first = np.cumsum(full_counts + 1) - (full_counts + 1)
+    local = np.arange(grid.node_count) - first[grid.piece]
+    nodes = full_first[grid.piece] + local * (full_counts // counts)[grid.piece]
+    task = task_of(path, full.s, full.piece)
+    return replace(grid, s=full.s[nodes]), TaskSamples(*(x[nodes] for x in task))
+
+
+def build_branches(robot, path, grid: Grid, names, lone: bool = True, task=None) -> tuple:
     """Build every branch of ``names`` on the grid's nodes: (built, failures).
 
     ``built`` maps a name to (JointPath, JointSamples), ``failures`` a name to its TppError:
@@ -68,6 +94,7 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
     no solution somewhere) is built alone, for its refusal. With ``lone=False`` a branch
     that is the only one inside the joint limits is not evaluated further (there is nothing
     to rank it against: its value in ``built`` is None, and its own plan checks it).
+    ``task``: the task path on the grid's nodes, if already evaluated (:func:`ranking_grid`).
     """
     kin = robot.kinematics
     dim = task_dim(path)
@@ -75,7 +102,7 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True) -> tuple:
     built, failures, fitted = {}, {}, {}
     try:
         require_task(kin, dim, f'{robot.source}: ' if robot.source else '')
-        task = task_of(path, s, piece)
+        task = task_of(path, s, piece) if task is None else task
         solved, checked = [], {}
         for name, q in kin.candidates(task, s, 'auto'):
             if name in names:

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from tpp_ros import plan_cache
-from tpp_ros.branch_ranking import build_branches, rank_stacked
+from tpp_ros.branch_ranking import build_branches, rank_stacked, ranking_grid
 from tpp_ros.errors import ErrorKind, HoldingError, NoProfileOnGrid, TppError
 from tpp_ros.joint_path import branch_names, JointPath, JointSamples
 from tpp_ros.path import Path, path_from_points
@@ -695,8 +695,8 @@ def _rank_branches(robot, path, options: PlanOptions, names):
     unsure = []                     # refused on the ranking grid for a grid-dependent reason
     # The joint paths on the ranking grid first (cheap): a branch that cannot follow the
     # path is out; if only one can, it needs no ranking.
-    grid = path.grid(min(RANK_GRID_POINTS, full_grid))
-    built, failures = build_branches(robot, path, grid, names, lone=False)
+    grid, task = ranking_grid(path, min(RANK_GRID_POINTS, full_grid), full_grid)
+    built, failures = build_branches(robot, path, grid, names, lone=False, task=task)
     for name in names:
         if name in failures:
             outcomes[name] = BranchOutcome(name, None, grid.requested, error=failures[name])
