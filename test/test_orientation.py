@@ -139,9 +139,9 @@ def test_bezier_angular_velocity_and_acceleration_vs_finite_differences(seed):
 def test_many_samples_and_few_give_the_same_rates(seed):
     """Quaternion products take two forms by batch size (orientation._LEFT_MAX): they agree."""
     curve = OrientationCurve(normalize_quaternions(_quats(4, seed)))
-    u = np.linspace(0.0, 1.0, 1001)
+    u = np.linspace(0.0, 1.0, 3001)
     whole = curve.evaluate(u)
-    for part in np.array_split(np.arange(len(u)), 40):
+    for part in np.array_split(np.arange(len(u)), 100):
         for big, small in zip(whole, curve.evaluate(u[part])):
             # the same to rounding: a few units in the last place of the largest value
             np.testing.assert_allclose(big[part], small, rtol=0,

@@ -136,9 +136,9 @@ def _apply_left(left, b):
 
 #: Up to this many numbers in a, a b is formed as L(a) b (one matrix product and one
 #: contraction: on few quaternions numpy's call cost dominates); beyond, component by
-#: component, whose temporaries are a quarter of L(a)'s (on 1000 nodes L(a) costs more in
-#: memory traffic than the calls it saves).
-_LEFT_MAX = 8192
+#: component, whose temporaries are a quarter of L(a)'s (on a few thousand nodes L(a) costs
+#: more in memory traffic than the calls it saves). 32768: the jets of up to 1365 nodes.
+_LEFT_MAX = 32768
 
 
 def _mul(a, b):
