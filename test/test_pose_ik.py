@@ -8,6 +8,7 @@ import pytest
 
 from tpp_ros.errors import TppError
 from tpp_ros.robot import pose_ik as ik
+from tpp_ros.robot.robot_kinematics import SerialKinematics
 from tpp_ros.robot.serial_dynamics import serial_frames, tool_jacobian, tool_pose
 from tpp_ros.robot.urdf import load_urdf
 from tpp_ros.task_path import pose_path_from_poses
@@ -373,3 +374,30 @@ def test_position_ik_of_a_three_joint_chain(puma):
     assert np.abs(sol.q - q).max() < 1e-8
     with pytest.raises(TppError, match='finite'):
         ik.position_ik(arm, p * np.nan, q)
+
+
+def test_the_kinematics_singular_values_and_inverse_of_6x6_jacobians(robot):
+    """SerialKinematics: exact (SVD) below 10x the threshold, a lower bound above it.
+
+    The inverse it forms for them is the one q' and q'' then use (J^-1 J = 1, J^-1 v as
+    solved).
+    """
+    kin = SerialKinematics(robot)
+    q = _random_q(robot, 400, seed=3)
+    q[:5, 4] = [0.0, 1e-6, 1e-5, 1e-4, 1e-3]        # joint 5 near 0: a wrist singularity
+    J = tool_jacobian(robot, serial_frames(robot, q))
+    exact = np.linalg.svd(np.transpose(J, (2, 0, 1)), compute_uv=False)[:, -1]
+    sv = kin.smallest_singular_value(J)
+    low = sv < 10.0 * ik.MIN_POSE_SINGULAR_VALUE
+    assert low.any() and (~low).any()
+    np.testing.assert_allclose(sv[low], exact[low], rtol=1e-9, atol=1e-15)
+    assert np.all(sv[~low] <= exact[~low] * (1.0 + 1e-12))
+    inv = kin.inverse(J[..., :])                          # the same numbers: the kept one
+    far = ~low
+    np.testing.assert_allclose(np.einsum('nij,jkn->nik', inv[far], J[..., far]),
+                               np.broadcast_to(np.eye(6), (far.sum(), 6, 6)), atol=1e-9)
+    v = np.random.default_rng(4).normal(size=(6, len(q)))
+    np.testing.assert_allclose(kin.apply(kin.inverse(J), v)[:, far],
+                               np.linalg.solve(np.transpose(J, (2, 0, 1))[far],
+                                               v.T[far][..., None])[..., 0].T, rtol=1e-9,
+                               atol=1e-9)

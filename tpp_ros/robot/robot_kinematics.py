@@ -322,6 +322,7 @@ class SerialKinematics:
         self.position_max = chain.position_max
         self._last_task = None    # _KeptBranches of the last task
         self._frames_of = None    # (q, its CheckedFrames or None) of the last closed form
+        self._inverse_of = None   # (J, J^-1) of the last 6x6 singular values
 
     def task_dims(self):
         """Task dimensions this chain can follow: (3,) for 3 joints, (6,) for 6."""
@@ -376,26 +377,46 @@ class SerialKinematics:
         return bias if dim == 6 else bias[:3]
 
     def inverse(self, J):
-        """Return J^-1 of J (d, d, N) for :meth:`apply`: (3, 3, N) for d = 3.
+        """Return J^-1 of J (d, d, N) for :meth:`apply`: (3, 3, N) for d = 3, (N, 6, 6) for 6.
 
-        For d = 6 the Jacobians themselves, batch first (N, 6, 6): :meth:`apply` solves with
-        them, cheaper than the inverse and two products.
+        For d = 6 the inverse that :meth:`smallest_singular_value` just formed for the same
+        Jacobians, if it did.
         """
         if J.shape[0] == 3:
             return inverse3(J)[0]
-        return np.transpose(J, (2, 0, 1))
+        known, self._inverse_of = self._inverse_of, None
+        if known is not None and _same_array(J, known[0]):
+            return known[1]
+        return np.linalg.inv(np.transpose(J, (2, 0, 1)))
 
     def apply(self, inv, v):
         """Return J^-1 v for v (d, N), ``inv`` from :meth:`inverse`."""
         if v.shape[0] == 3:
             return matvec3(inv, v)
-        return np.linalg.solve(inv, v.T[..., None])[..., 0].T
+        return np.einsum('nij,jn->in', inv, v)
 
     def smallest_singular_value(self, J):
-        """Smallest singular value (N,) of the task Jacobians."""
+        """Smallest singular value (N,) of the task Jacobians, exact below the threshold.
+
+        For d = 6 from the inverse, kept for :meth:`inverse` (q' and q'' need it next):
+        ``sigma_min = 1 / |J^-1|_2 >= 1 / |J^-1|_F``, a bound that decides alone above 10
+        MIN_POSE_SINGULAR_VALUE; below it the SVD is taken (as in
+        ``pose_ik.smallest_singular_values``, whose bound needs a determinant, one LU more).
+        """
         if J.shape[0] == 3:
             return smallest_singular_value3(J)
-        return pose_ik.smallest_singular_values(J)
+        Jn = np.transpose(J, (2, 0, 1))
+        try:
+            inv = np.linalg.inv(Jn)
+        except np.linalg.LinAlgError:                  # exactly singular somewhere
+            return pose_ik.smallest_singular_values(J)
+        with np.errstate(over='ignore', invalid='ignore'):
+            bound = 1.0 / np.sqrt((inv * inv).sum(axis=(1, 2)))
+        low = ~(bound >= 10.0 * pose_ik.MIN_POSE_SINGULAR_VALUE)      # NaN too
+        if low.any():
+            bound[low] = np.linalg.svd(Jn[low], compute_uv=False)[:, -1]
+        self._inverse_of = (J, inv)
+        return bound
 
     def reduced_dynamics(self, q, dq, ddq, fr=None):
         """m, b, g of Eq. 21, each (N, n)."""
@@ -632,6 +653,12 @@ def _checked_closed_forms(chain, p, R, solutions):
             frames = None
         out[name] = (pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), frames)
     return out
+
+
+def _same_array(a, b) -> bool:
+    """Whether a and b are the same numbers in memory (b kept alive: not a reused address)."""
+    return a is b or (a.shape == b.shape and a.strides == b.strides
+                      and a.__array_interface__['data'][0] == b.__array_interface__['data'][0])
 
 
 def _frames_part(frames, part):
