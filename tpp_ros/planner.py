@@ -16,7 +16,8 @@ import time
 import numpy as np
 
 from tpp_ros import plan_cache
-from tpp_ros.branch_ranking import build_branches, rank_stacked
+from tpp_ros.allocator import keep_freed_memory
+from tpp_ros.branch_ranking import build_branches, rank_stacked, ranking_grid
 from tpp_ros.errors import ErrorKind, HoldingError, NoProfileOnGrid, TppError
 from tpp_ros.joint_path import branch_names, JointPath, JointSamples
 from tpp_ros.path import Path, path_from_points
@@ -30,6 +31,9 @@ from tpp_ros.robot.chain import ChainFrames
 from tpp_ros.robot.model import RobotModel
 from tpp_ros.sampling import sample_trajectory, Trajectory
 from tpp_ros.task_path import pose_path_from_poses, PosePath
+
+# A plan's temporaries reuse the pages the previous ones freed (tpp_ros/allocator.py).
+keep_freed_memory()
 
 #: Default number of grid intervals along the path (see docs/reproduction.md for the
 #: convergence study behind it).
@@ -695,8 +699,8 @@ def _rank_branches(robot, path, options: PlanOptions, names):
     unsure = []                     # refused on the ranking grid for a grid-dependent reason
     # The joint paths on the ranking grid first (cheap): a branch that cannot follow the
     # path is out; if only one can, it needs no ranking.
-    grid = path.grid(min(RANK_GRID_POINTS, full_grid))
-    built, failures = build_branches(robot, path, grid, names, lone=False)
+    grid, task = ranking_grid(path, min(RANK_GRID_POINTS, full_grid), full_grid)
+    built, failures = build_branches(robot, path, grid, names, lone=False, task=task)
     for name in names:
         if name in failures:
             outcomes[name] = BranchOutcome(name, None, grid.requested, error=failures[name])
