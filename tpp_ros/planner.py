@@ -16,7 +16,6 @@ import time
 import numpy as np
 
 from tpp_ros import plan_cache
-from tpp_ros.allocator import keep_freed_memory
 from tpp_ros.branch_ranking import build_branches, rank_stacked, ranking_grid
 from tpp_ros.errors import ErrorKind, HoldingError, NoProfileOnGrid, TppError
 from tpp_ros.joint_path import branch_names, JointPath, JointSamples
@@ -31,9 +30,6 @@ from tpp_ros.robot.chain import ChainFrames
 from tpp_ros.robot.model import RobotModel
 from tpp_ros.sampling import sample_trajectory, Trajectory
 from tpp_ros.task_path import pose_path_from_poses, PosePath
-
-# A plan's temporaries reuse the pages the previous ones freed (tpp_ros/allocator.py).
-keep_freed_memory()
 
 #: Default number of grid intervals along the path (see docs/reproduction.md for the
 #: convergence study behind it).
