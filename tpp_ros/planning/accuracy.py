@@ -21,14 +21,13 @@ from tpp_ros.planning.phase_plane import CHUNK, PhasePlaneProfile
 
 
 def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """|f''| at the nodes (K+1, R) by divided differences; 0 next to zero-length intervals."""
+    """|f''| at the nodes (R, K+1) by divided differences; 0 next to zero-length intervals."""
     h = s[1:] - s[:-1]
     out = np.zeros_like(f)
     ok = (h[:-1] > 0.0) & (h[1:] > 0.0)
     hl, hr = np.where(ok, h[:-1], 1.0), np.where(ok, h[1:], 1.0)
-    d = ((f[2:] - f[1:-1]) / hr[:, None] - (f[1:-1] - f[:-2]) / hl[:, None]) \
-        * (2.0 / (hl + hr))[:, None]
-    out[1:-1] = np.where(ok[:, None], np.abs(d), 0.0)
+    d = ((f[:, 2:] - f[:, 1:-1]) / hr - (f[:, 1:-1] - f[:, :-2]) / hl) * (2.0 / (hl + hr))
+    out[:, 1:-1] = np.where(ok, np.abs(d), 0.0)
     return out
 
 
@@ -54,18 +53,20 @@ def _interval_error(rows: ConstraintRows, profile: PhasePlaneProfile, part: slic
     law = profile.time_law
     x = profile.x[part.start:part.stop + 1]
     u_left, u_right = law.u_left[part], law.u_right[part]
-    u_abs = np.maximum(np.abs(u_left), np.abs(u_right))[:, None]
-    x_max = np.maximum(x[:-1], x[1:])[:, None]
-    # max |f''| over each interval's two nodes, for c, b and g at once (n, 3R).
-    block = np.concatenate((rows.c[nodes], rows.b[nodes], rows.g[nodes]), axis=1)
-    f2 = _second_derivative(block, rows.s[nodes])[inner]
-    curvature = np.maximum(f2[:-1], f2[1:])
+    u_abs = np.maximum(np.abs(u_left), np.abs(u_right))
+    x_max = np.maximum(x[:-1], x[1:])
+    # max |f''| over each interval's two nodes, for c, b and g at once (3R, n), the grid
+    # the fast axis whatever the rows' layout (the reductions run over the short one).
     R = rows.c.shape[1]
-    c2, b2, g2 = curvature[:, :R], curvature[:, R:2 * R], curvature[:, 2 * R:]
-    interp = (c2 * u_abs + b2 * x_max + g2) * (h * h / 8.0)[:, None]
-    b = rows.b[part.start:part.stop + 1]
-    bulge = (np.abs(u_right - u_left) * h / 4.0)[:, None] \
-        * np.maximum(np.abs(b[:-1]), np.abs(b[1:]))
+    block = np.empty((3 * R, last - first))
+    for k, f in enumerate((rows.c, rows.b, rows.g)):
+        block[k * R:(k + 1) * R] = f[nodes].T
+    f2 = _second_derivative(block, rows.s[nodes])[:, inner]
+    curvature = np.maximum(f2[:, :-1], f2[:, 1:])
+    c2, b2, g2 = curvature[:R], curvature[R:2 * R], curvature[2 * R:]
+    interp = (c2 * u_abs + b2 * x_max + g2) * (h * h / 8.0)
+    b = block[R:2 * R, inner]
+    bulge = (np.abs(u_right - u_left) * h / 4.0) * np.maximum(np.abs(b[:, :-1]), np.abs(b[:, 1:]))
     # An interval whose quadratic x(s) touches zero inside takes an infinite time: the grid
     # is too coarse there.
-    return np.where(np.isfinite(law.dt[part]), (interp + bulge).max(axis=1), np.inf)
+    return np.where(np.isfinite(law.dt[part]), (interp + bulge).max(axis=0), np.inf)

@@ -65,9 +65,9 @@ def build_constraints(s, m, b, g, tau_min, tau_max, joint_names, dq=None, ddq=No
             names.append(f'acceleration {joint_names[j]}')
             torque.append(False)
             joint.append(int(j))
-    c = np.concatenate(cs, axis=1)
-    bb = np.concatenate(bs, axis=1)
-    gg = np.concatenate(gs, axis=1)
+    # In Fortran order (the grid the fast axis), as the phase plane and the accuracy
+    # estimate read them: m, b, g merged by a refinement come in C order.
+    c, bb, gg = (np.asfortranarray(np.concatenate(v, axis=1)) for v in (cs, bs, gs))
     lo = np.concatenate([np.atleast_1d(v) for v in los]).astype(float)
     hi = np.concatenate([np.atleast_1d(v) for v in his]).astype(float)
     # Half the limit range normalises a row; a row with an infinite limit (no bound on that
@@ -98,7 +98,10 @@ def node_halfplanes(rows: ConstraintRows):
     the two bounds u from above depends on the sign of c: A = |c|, B = b sign(c) and C_up the
     room on that side, C_low the room on the other.
     """
-    c, b, g = rows.c.T, rows.b.T, rows.g.T          # (R, K+1): the grid is the fast axis
+    # (R, K+1) with the grid the fast axis in memory too: rows assembled from values merged
+    # by a refinement (or stacked segments) come (K+1, R) in C order, and every (R, R, K)
+    # pass of the phase plane over strided half-planes would cost some 3 times as much.
+    c, b, g = (np.ascontiguousarray(v.T) for v in (rows.c, rows.b, rows.g))
     room_up = rows.hi[:, None] - g
     room_down = g - rows.lo[:, None]
     pos = c >= 0.0
