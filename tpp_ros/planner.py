@@ -376,9 +376,10 @@ class Plan:
 class BranchOutcome:
     """How one IK branch fared when ``auto`` chose among them.
 
-    ``cycle_time`` (s) on ``grid_points`` intervals (the ranking grid, or the requested one
-    where the branch was planned on it: then ``planned``), or None with the ``error`` that
-    refused it.
+    ``cycle_time`` (s) on ``grid_points`` intervals (the ranking grid; or the requested one,
+    unrefined, where that already ruled the branch out; or the requested one refined, where
+    the branch was planned on it: then ``planned``), or None with the ``error`` that refused
+    it.
     """
 
     name: str
@@ -748,14 +749,25 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
     outcomes, order, unsure = dict(ranked[0]), list(ranked[2]), list(ranked[3])
     ranking_ms = (time.perf_counter() - clock) * 1e3
     planned = {}
+    outranked_ms = []             # what the branches stopped before their refinement cost
     best = np.inf
+
+    def can_be_fastest(cycle_time, row_error):
+        # As for the ranking: a time on a grid, shrunk by the margin of that grid's row
+        # error, that still exceeds a planned branch's cannot become the fastest.
+        return cycle_time / (1.0 + _rank_margin(row_error)) <= best
 
     def plan_on_full_grid(name):
         nonlocal best
         timings = {}
         try:
-            stages = _stages(robot, path, replace(options, branch=name), timings)
+            stages = _stages(robot, path, replace(options, branch=name), timings,
+                             admit=can_be_fastest)
             _require_finite(stages[3], stages[4])
+        except _Outranked as out:
+            outcomes[name] = BranchOutcome(name, out.cycle_time, full_grid)
+            outranked_ms.append(sum(timings.values()))
+            return
         except TppError as exc:
             outcomes[name] = BranchOutcome(name, None, full_grid, planned=True, error=exc)
             return
@@ -787,7 +799,8 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
     chosen = planned[winner]
     timings = dict(chosen.timings)
     timings['branch_ranking'] = ranking_ms
-    others = sum(sum(c.timings.values()) for name, c in planned.items() if name != winner)
+    others = sum(sum(c.timings.values()) for name, c in planned.items() if name != winner) \
+        + sum(outranked_ms)
     timings['other_branches'] = others
     return _finish(robot, options, chosen.stages, timings,
                    branches=tuple(outcomes[name] for name in names))
@@ -836,12 +849,23 @@ def _require_finite(rows, profile):
                        'within its limits', s=rows.s[k])
 
 
+class _Outranked(Exception):
+    """A branch's plan stopped before its refinement: it cannot be the fastest (``auto``)."""
+
+    def __init__(self, cycle_time: float):
+        super().__init__(cycle_time)
+        self.cycle_time = cycle_time
+
+
 def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = True,
-            build=None):
+            build=None, admit=None):
     """Path, joint path, reduced dynamics and the profile, refined unless told not to.
 
     The joint path is options.branch's (:meth:`JointPath.build`), or ``build``'s (see
-    :func:`plan_joint_path`).
+    :func:`plan_joint_path`). ``admit(cycle time, largest row error)``, if given, is asked
+    before each refinement of a grid whose profile is not yet accurate; where it says no,
+    :class:`_Outranked` is raised with that grid's cycle time (``auto`` stops there a branch
+    that cannot be the fastest instead of refining it).
     """
     clock = time.perf_counter()
 
@@ -882,6 +906,8 @@ def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = T
         stage = 'refinement'
         if error.max() <= ROW_ERROR_TOL:
             break
+        if admit is not None and not admit(float(profile.cycle_time), float(error.max())):
+            raise _Outranked(float(profile.cycle_time))
         # Interpolation error falls as h^2, the bulge of x as h: split by the larger need.
         need = error / ROW_ERROR_TOL
         split = np.where(need > 1.0, np.ceil(np.minimum(need, MAX_SPLIT)), 1).astype(int)
