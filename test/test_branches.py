@@ -217,6 +217,26 @@ def test_auto_costs_one_full_plan_when_the_ranking_separates_the_branches():
     assert plan.summary()['grid_points'] == 1000
 
 
+def test_a_branch_the_unrefined_requested_grid_rules_out_is_not_refined():
+    """Bezier (b): right_up is 1.3 % slower than left_down, too close for the ranking.
+
+    It is planned on the requested grid, but not refined to the end: its time on a grid
+    before the last refinement, shrunk by that grid's row-error margin (at least
+    RANK_MARGIN_MIN), already exceeds left_down's planned time. The choice is the same.
+    """
+    points = SEVERAL['bezier_left_up_slow']
+    plan = plan_path(ROBOT, points, FAST)
+    outcomes = {b.name: b for b in plan.branches}
+    assert plan.joint_path.branch == 'left_down' and outcomes['left_down'].planned
+    ruled_out = outcomes['right_up']
+    assert not ruled_out.planned and ruled_out.grid_points == FAST.grid_points
+    alone = plan_path(ROBOT, points, replace(FAST, branch='right_up'))
+    assert alone.nodes.node_count > FAST.grid_points + 1          # it would be refined
+    assert alone.cycle_time > plan.cycle_time
+    assert ruled_out.cycle_time > plan.cycle_time * (1.0 + planner.RANK_MARGIN_MIN)
+    assert abs(ruled_out.cycle_time / alone.cycle_time - 1.0) < 1e-4
+
+
 # ------------------------------------------------------------------------- start configuration
 
 

@@ -107,6 +107,9 @@ RANK_MARGIN_MAX = 0.15
 #: ``auto`` plans every branch on the requested grid when it has at most this many times
 #: the ranking grid's nodes (ranking first would save nothing).
 RANK_FULL_BELOW = 2.0
+#: On a requested grid of more intervals than this, a branch behind a planned one is not
+#: refined once its unrefined time, shrunk by its row-error margin, exceeds that one's time.
+RANK_STOP_ABOVE = 2 * RANK_GRID_POINTS
 #: Cycle times closer than this (relative) are a tie, broken by the least joint travel.
 BRANCH_TIE = 1e-9
 
@@ -406,9 +409,9 @@ class BranchOutcome:
     """How one IK branch fared when ``auto`` chose among them.
 
     ``cycle_time`` (s) on ``grid_points`` intervals (the ranking grid; or the requested one,
-    unrefined, where that already ruled the branch out; or the requested one refined, where
-    the branch was planned on it: then ``planned``), or None with the ``error`` that refused
-    it.
+    not refined to the end, where that already ruled the branch out; or the requested one
+    refined, where the branch was planned on it: then ``planned``), or None with the
+    ``error`` that refused it.
     """
 
     name: str
@@ -783,8 +786,13 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
 
     def can_be_fastest(cycle_time, row_error):
         # As for the ranking: a time on a grid, shrunk by the margin of that grid's row
-        # error, that still exceeds a planned branch's cannot become the fastest.
-        return cycle_time / (1.0 + _rank_margin(row_error)) <= best
+        # error, that still exceeds a planned branch's cannot become the fastest. Only on
+        # grids finer than the ranking's (RANK_STOP_ABOVE): on 166 refined branch plans
+        # of 100 random paths at 300-1000 intervals the unrefined time overestimated the
+        # refined one by at most 3.4 % of the margin, at 100 intervals by up to 1.25 times
+        # the margin.
+        return full_grid <= RANK_STOP_ABOVE or \
+            cycle_time / (1.0 + _rank_margin(row_error)) <= best
 
     def plan_on_full_grid(name):
         nonlocal best
