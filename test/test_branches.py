@@ -220,9 +220,9 @@ def test_auto_costs_one_full_plan_when_the_ranking_separates_the_branches():
 def test_a_branch_the_unrefined_requested_grid_rules_out_is_not_refined():
     """Bezier (b): right_up is 1.3 % slower than left_down, too close for the ranking.
 
-    It is planned on the requested grid, but not refined to the end: its time on a grid
-    before the last refinement, shrunk by that grid's row-error margin (at least
-    RANK_MARGIN_MIN), already exceeds left_down's planned time. The choice is the same.
+    It is planned on the requested grid, but not refined: its time there, shrunk by that
+    grid's row-error margin (at least RANK_MARGIN_MIN), already exceeds left_down's planned
+    time. The choice is the same.
     """
     points = SEVERAL['bezier_left_up_slow']
     plan = plan_path(ROBOT, points, FAST)
@@ -234,6 +234,8 @@ def test_a_branch_the_unrefined_requested_grid_rules_out_is_not_refined():
     assert alone.nodes.node_count > FAST.grid_points + 1          # it would be refined
     assert alone.cycle_time > plan.cycle_time
     assert ruled_out.cycle_time > plan.cycle_time * (1.0 + planner.RANK_MARGIN_MIN)
+    unrefined = planner.optimal_cycle_time(ROBOT, points, replace(FAST, branch='right_up'))
+    assert ruled_out.cycle_time == unrefined
     assert abs(ruled_out.cycle_time / alone.cycle_time - 1.0) < 1e-4
 
 

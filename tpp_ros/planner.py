@@ -107,9 +107,14 @@ RANK_MARGIN_MAX = 0.15
 #: ``auto`` plans every branch on the requested grid when it has at most this many times
 #: the ranking grid's nodes (ranking first would save nothing).
 RANK_FULL_BELOW = 2.0
-#: On a requested grid of more intervals than this, a branch behind a planned one is not
-#: refined once its unrefined time, shrunk by its row-error margin, exceeds that one's time.
-RANK_STOP_ABOVE = 2 * RANK_GRID_POINTS
+#: On a requested grid of at least this many intervals, a branch behind a planned one is
+#: not refined further once its time on the grid so far, shrunk by a margin of
+#: STOP_ERROR_GAIN times that grid's largest row error (at least RANK_MARGIN_MIN), exceeds
+#: that one's time. On 376 branch plans of 500 random paths (lines and Beziers, 300-1000
+#: intervals) that needed refinement, the unrefined time exceeded the refined one by at
+#: most 0.34 times the row error; at 100 intervals by up to 7.7 times: no stop there.
+STOP_GRID_POINTS = 300
+STOP_ERROR_GAIN = 2.0
 #: Cycle times closer than this (relative) are a tie, broken by the least joint travel.
 BRANCH_TIE = 1e-9
 
@@ -786,13 +791,10 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
 
     def can_be_fastest(cycle_time, row_error):
         # As for the ranking: a time on a grid, shrunk by the margin of that grid's row
-        # error, that still exceeds a planned branch's cannot become the fastest. Only on
-        # grids finer than the ranking's (RANK_STOP_ABOVE): on 166 refined branch plans
-        # of 100 random paths at 300-1000 intervals the unrefined time overestimated the
-        # refined one by at most 3.4 % of the margin, at 100 intervals by up to 1.25 times
-        # the margin.
-        return full_grid <= RANK_STOP_ABOVE or \
-            cycle_time / (1.0 + _rank_margin(row_error)) <= best
+        # error (see STOP_ERROR_GAIN), that still exceeds a planned branch's cannot become
+        # the fastest.
+        margin = max(RANK_MARGIN_MIN, STOP_ERROR_GAIN * row_error)
+        return full_grid < STOP_GRID_POINTS or cycle_time / (1.0 + margin) <= best
 
     def plan_on_full_grid(name):
         nonlocal best
