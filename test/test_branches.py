@@ -239,6 +239,21 @@ def test_a_branch_the_unrefined_requested_grid_rules_out_is_not_refined():
     assert abs(ruled_out.cycle_time / alone.cycle_time - 1.0) < 1e-4
 
 
+def test_a_grid_the_time_law_cannot_cross_does_not_rule_a_branch_out():
+    """A first grid with an infinite time (and row error) is refined, not taken as slower.
+
+    Found by test_properties: only right_up fits the limits, and its 300-interval grid has an
+    interval the time law cannot cross; inf / inf must not rule it out.
+    """
+    points = [[0.59375, 0.0, 0.15625], [0.625, 0.4375, -0.17578125],
+              [0.515625, -0.3359375, 0.046875], [0.6015625, 0.0, 0.0]]
+    options = replace(FAST, grid_points=300)
+    plan = plan_path(ROBOT, points, options)
+    given = plan_path(ROBOT, points, replace(options, branch='right_up'))
+    assert plan.joint_path.branch == 'right_up'
+    assert plan.cycle_time == given.cycle_time
+
+
 # ------------------------------------------------------------------------- start configuration
 
 

@@ -792,9 +792,12 @@ def _plan_fastest(robot, path, options: PlanOptions, names) -> Plan:
     def can_be_fastest(cycle_time, row_error):
         # As for the ranking: a time on a grid, shrunk by the margin of that grid's row
         # error (see STOP_ERROR_GAIN), that still exceeds a planned branch's cannot become
-        # the fastest.
+        # the fastest. A grid the time law cannot cross (infinite time or error) says
+        # nothing.
+        if full_grid < STOP_GRID_POINTS or not np.isfinite(cycle_time + row_error):
+            return True
         margin = max(RANK_MARGIN_MIN, STOP_ERROR_GAIN * row_error)
-        return full_grid < STOP_GRID_POINTS or cycle_time / (1.0 + margin) <= best
+        return cycle_time / (1.0 + margin) <= best
 
     def plan_on_full_grid(name):
         nonlocal best
