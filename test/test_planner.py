@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import replace
-import platform
-import resource
 
 import numpy as np
 from planning_fixtures import (CASE_NAMES, CASES, limit_excess, node_rows, node_torques,
                                plan_case, ROBOT, torque_excess)
 import pytest
 
-from tpp_ros import paper, plan_cache, planner
+from tpp_ros import paper
 from tpp_ros.errors import TppError
 from tpp_ros.path import path_from_points
 from tpp_ros.planner import DEFAULT_GRID_POINTS, DEFAULT_SAMPLE_PERIOD, plan_path, PlanOptions, \
@@ -723,23 +721,3 @@ def test_the_trapezoid_added_after_the_plan_is_the_same():
     assert added.conventional_cycle_time == approached.conventional_cycle_time
     assert added.summary()['conventional_cycle_time'] == \
         approached.summary()['conventional_cycle_time']
-
-
-def test_repeated_plans_do_not_fault_in_fresh_pages():
-    """A plan reuses the memory the last one freed (planner.MALLOC_TRIM_THRESHOLD).
-
-    At N = 10000 some 400-4000 page faults a plan without (glibc returned the freed
-    temporaries to the system), about 80 with.
-    """
-    if platform.libc_ver()[0] != 'glibc':
-        pytest.skip('the malloc thresholds are glibc options')
-    assert planner._keep_freed_memory()
-    options = PlanOptions(grid_points=10_000, conventional=False)
-    for _ in range(2):
-        plan_cache.clear()
-        plan_path(ROBOT, paper.CONTROL_POINTS, options)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(3):
-        plan_cache.clear()
-        plan_path(ROBOT, paper.CONTROL_POINTS, options)
-    assert (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 3 < 300

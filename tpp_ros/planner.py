@@ -10,9 +10,7 @@ Pure numpy/scipy: no ROS here. ``plan_path`` is what the CLI and the ROS node ca
 from __future__ import annotations
 
 import copy
-import ctypes
 from dataclasses import dataclass, field, replace
-import sys
 import time
 
 import numpy as np
@@ -32,33 +30,6 @@ from tpp_ros.robot.chain import ChainFrames
 from tpp_ros.robot.model import RobotModel
 from tpp_ros.sampling import sample_trajectory, Trajectory
 from tpp_ros.task_path import pose_path_from_poses, PosePath
-
-#: glibc's malloc returns freed memory above M_TRIM_THRESHOLD at the heap's top to the
-#: system and serves blocks above M_MMAP_THRESHOLD with fresh mappings; both thresholds
-#: adapt only up to a point, so a plan's large temporaries (the phase plane's (r^2, K)
-#: bounds: 0.7 MB each at N = 10000) came back as new pages, some 4000 page faults per plan
-#: at N = 10000 (half of its time). Blocks up to MMAP_THRESHOLD come from the heap and up to
-#: TRIM_THRESHOLD of it stays with the process between plans.
-MALLOC_MMAP_THRESHOLD = 32 << 20     # glibc's largest
-MALLOC_TRIM_THRESHOLD = 64 << 20
-
-
-def _keep_freed_memory() -> bool:
-    """Set glibc's malloc thresholds (see MALLOC_TRIM_THRESHOLD); False where not glibc."""
-    if not sys.platform.startswith('linux'):
-        return False
-    try:
-        libc = ctypes.CDLL(None)
-        libc.gnu_get_libc_version          # glibc only: other C libraries lack mallopt's options
-        mallopt = libc.mallopt
-    except (AttributeError, OSError):
-        return False
-    m_trim_threshold, m_mmap_threshold = -1, -3          # malloc.h
-    return bool(mallopt(m_mmap_threshold, MALLOC_MMAP_THRESHOLD)
-                and mallopt(m_trim_threshold, MALLOC_TRIM_THRESHOLD))
-
-
-_keep_freed_memory()
 
 #: Default number of grid intervals along the path (see docs/reproduction.md for the
 #: convergence study behind it).
