@@ -217,6 +217,43 @@ def test_auto_costs_one_full_plan_when_the_ranking_separates_the_branches():
     assert plan.summary()['grid_points'] == 1000
 
 
+def test_a_branch_the_unrefined_requested_grid_rules_out_is_not_refined():
+    """Bezier (b): right_up is 1.3 % slower than left_down, too close for the ranking.
+
+    It is planned on the requested grid, but not refined: its time there, shrunk by that
+    grid's row-error margin (at least RANK_MARGIN_MIN), already exceeds left_down's planned
+    time. The choice is the same.
+    """
+    points = SEVERAL['bezier_left_up_slow']
+    plan = plan_path(ROBOT, points, FAST)
+    outcomes = {b.name: b for b in plan.branches}
+    assert plan.joint_path.branch == 'left_down' and outcomes['left_down'].planned
+    ruled_out = outcomes['right_up']
+    assert not ruled_out.planned and ruled_out.grid_points == FAST.grid_points
+    alone = plan_path(ROBOT, points, replace(FAST, branch='right_up'))
+    assert alone.nodes.node_count > FAST.grid_points + 1          # it would be refined
+    assert alone.cycle_time > plan.cycle_time
+    assert ruled_out.cycle_time > plan.cycle_time * (1.0 + planner.RANK_MARGIN_MIN)
+    unrefined = planner.optimal_cycle_time(ROBOT, points, replace(FAST, branch='right_up'))
+    assert ruled_out.cycle_time == unrefined
+    assert abs(ruled_out.cycle_time / alone.cycle_time - 1.0) < 1e-4
+
+
+def test_a_grid_the_time_law_cannot_cross_does_not_rule_a_branch_out():
+    """A first grid with an infinite time (and row error) is refined, not taken as slower.
+
+    Found by test_properties: only right_up fits the limits, and its 300-interval grid has an
+    interval the time law cannot cross; inf / inf must not rule it out.
+    """
+    points = [[0.59375, 0.0, 0.15625], [0.625, 0.4375, -0.17578125],
+              [0.515625, -0.3359375, 0.046875], [0.6015625, 0.0, 0.0]]
+    options = replace(FAST, grid_points=300)
+    plan = plan_path(ROBOT, points, options)
+    given = plan_path(ROBOT, points, replace(options, branch='right_up'))
+    assert plan.joint_path.branch == 'right_up'
+    assert plan.cycle_time == given.cycle_time
+
+
 # ------------------------------------------------------------------------- start configuration
 
 
