@@ -67,14 +67,13 @@ RANK_GRID_POINTS = 100
 #: A branch ranked behind the fastest one planned is planned on the full grid too unless its
 #: ranking time, shrunk by its margin, still exceeds that one's time. The margin is
 #: RANK_ERROR_GAIN times the largest row error between the ranking grid's nodes (the
-#: estimate the refinement uses, see ``planning/accuracy.py``), within RANK_MARGIN_MIN..
-#: RANK_MARGIN_MAX. Measured on 394 branch plans of 160 random paths of the default PUMA:
-#: the ranking time exceeds the full-grid time by at most 3.6e-4 (relative) where that
-#: error is below 1e-3, and by at most 9.4e-2 anywhere; none of the 160 chose a slower
-#: branch, and 16 % needed a second full-grid plan.
+#: estimate the refinement uses, see ``planning/accuracy.py``), at least RANK_MARGIN_MIN.
+#: Measured on 394 branch plans of 160 random paths of the default PUMA: the ranking time
+#: exceeds the full-grid time by at most 3.6e-4 (relative) where that error is below 1e-3;
+#: the largest overestimate seen is 7.7 times the row error (18.7 % at a row error of
+#: 0.024), so the margin has no upper cap (a cap of 15 % could drop a faster branch).
 RANK_ERROR_GAIN = 10.0
 RANK_MARGIN_MIN = 0.01
-RANK_MARGIN_MAX = 0.15
 #: ``auto`` plans every branch on the requested grid when it has at most this many times
 #: the ranking grid's nodes (ranking first would save nothing).
 RANK_FULL_BELOW = 2.0
@@ -678,7 +677,7 @@ def _stackable(robot, options: PlanOptions) -> bool:
 
 def _rank_margin(row_error: float) -> float:
     """How much a ranking time may overestimate the branch's time on the requested grid."""
-    return min(RANK_MARGIN_MAX, max(RANK_MARGIN_MIN, RANK_ERROR_GAIN * row_error))
+    return max(RANK_MARGIN_MIN, RANK_ERROR_GAIN * row_error)
 
 
 @dataclass(frozen=True)
