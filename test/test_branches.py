@@ -21,7 +21,7 @@ import pytest
 from tpp_ros import paper
 from tpp_ros import planner
 from tpp_ros.approach import ApproachedPlan, JointLine, plan_approach
-from tpp_ros.branch_ranking import rank_stacked
+from tpp_ros.branch_ranking import rank_stacked, ranking_grid
 from tpp_ros.errors import HoldingError, TppError
 from tpp_ros.joint_path import branch_names, JointPath
 from tpp_ros.path import path_from_points
@@ -215,6 +215,35 @@ def test_auto_costs_one_full_plan_when_the_ranking_separates_the_branches():
     given = plan_path(ROBOT, paper.CONTROL_POINTS, PlanOptions(branch='right_up'))
     assert plan.cycle_time == given.cycle_time
     assert plan.summary()['grid_points'] == 1000
+
+
+def test_a_bezier_ranking_grid_takes_nodes_of_the_requested_one(monkeypatch):
+    """ranking_grid on a position Bezier (one or composite): every 10th requested node.
+
+    The positions are path.grid(100)'s to rounding, the task the path's own there, and the
+    requested grid's evaluation is kept by the path (the joint path's build reuses it); a
+    line (cheap to evaluate again) gets the plain ranking grid.
+    """
+    shift = paper.CONTROL_POINTS[3] - paper.CONTROL_POINTS[0]        # two pieces alike
+    composite = np.concatenate([paper.CONTROL_POINTS, paper.CONTROL_POINTS[1:] + shift])
+    for points in (paper.CONTROL_POINTS, composite):
+        path = path_from_points(points)
+        plain = path.grid(planner.RANK_GRID_POINTS)
+        grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, 1000)
+        full = path.grid(1000)
+        assert task.R is None
+        np.testing.assert_allclose(grid.s, plain.s, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(grid.piece, plain.piece)
+        want = path_from_points(points).evaluate(grid.s, grid.piece)
+        for got, value in zip((task.p, task.x_s, task.x_ss), want):
+            np.testing.assert_allclose(got, value, rtol=0, atol=1e-13 * np.abs(value).max())
+        for piece in path.pieces():                  # the requested grid: no new evaluation
+            monkeypatch.setattr(piece, '_evaluate', None)
+        path.evaluate(full.s, full.piece)
+    line = path_from_points(SEVERAL['line_four_branches'])
+    grid, task = ranking_grid(line, planner.RANK_GRID_POINTS, 1000)
+    assert task is None
+    np.testing.assert_array_equal(grid.s, line.grid(planner.RANK_GRID_POINTS).s)
 
 
 # ------------------------------------------------------------------------- start configuration

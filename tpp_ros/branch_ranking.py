@@ -33,12 +33,16 @@ import numpy as np
 from tpp_ros.errors import NoProfileOnGrid, TppError
 from tpp_ros.joint_path import frames_joined, frames_part, JointPath, JointSamples, task_dim, \
     task_of, TaskSamples
+from tpp_ros.path import BezierPath, CompositePath
 from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
 from tpp_ros.planning.grid import Grid
 from tpp_ros.planning.phase_plane import require_holding, time_optimal_profile
 from tpp_ros.robot.robot_kinematics import require_task
 from tpp_ros.task_path import PosePath
+
+#: Paths that keep their last evaluations (a line is cheaper to evaluate again).
+_KEEPS_EVALUATIONS = (PosePath, BezierPath, CompositePath)
 
 
 @dataclass(frozen=True)
@@ -60,14 +64,15 @@ class StackedRanking:
 def ranking_grid(path, intervals: int, full_intervals: int) -> tuple:
     """Return the ranking grid of ``intervals`` and the task path on it, or None.
 
-    A pose path keeps its last evaluation (``PosePath.evaluate``): where every piece's
-    ranking intervals divide its intervals on the requested grid, the ranking nodes are
-    nodes of the requested grid (the same positions to rounding), so the path is evaluated
-    there once, for the ranking (a subset) and the requested grid's joint path (the kept
-    evaluation). The grid returned then has the requested grid's positions of those nodes.
+    A pose path and a Bezier path (one or composite) keep their last evaluations
+    (``PosePath.evaluate``, ``BezierPath.evaluate``): where every piece's ranking intervals
+    divide its intervals on the requested grid, the ranking nodes are nodes of the requested
+    grid (the same positions to rounding), so the path is evaluated there once, for the
+    ranking (a subset) and the requested grid's joint path (the kept evaluation). The grid
+    returned then has the requested grid's positions of those nodes.
     """
     grid = path.grid(intervals)
-    if not isinstance(path, PosePath) or full_intervals == intervals:
+    if not isinstance(path, _KEEPS_EVALUATIONS) or full_intervals == intervals:
         return grid, None
     full = path.grid(full_intervals)
     counts = np.bincount(grid.piece) - 1                   # intervals of each piece
@@ -79,7 +84,8 @@ def ranking_grid(path, intervals: int, full_intervals: int) -> tuple:
     local = np.arange(grid.node_count) - first[grid.piece]
     nodes = full_first[grid.piece] + local * (full_counts // counts)[grid.piece]
     task = task_of(path, full.s, full.piece)
-    return replace(grid, s=full.s[nodes]), TaskSamples(*(x[nodes] for x in task))
+    return replace(grid, s=full.s[nodes]), TaskSamples(*(None if x is None else x[nodes]
+                                                         for x in task))
 
 
 def build_branches(robot, path, grid: Grid, names, lone: bool = True, task=None) -> tuple:
