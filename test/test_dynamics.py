@@ -21,7 +21,8 @@ import pytest
 from robots import puma, PUMA_A3_PRINTED_YAML, random_robot, random_robot_dict, random_states
 from tpp_ros.reference import lagrange_euler as le
 from tpp_ros.robot import dynamics as rnea, reduced_dynamics as reduced
-from tpp_ros.robot.chain import chain_frames, end_point_bias, end_point_jacobian
+from tpp_ros.robot.chain import chain_frames, end_point_bias, end_point_jacobian, \
+    inverse_dynamics3
 from tpp_ros.robot.kinematics import (forward_kinematics, frame_transforms, jacobian,
                                       jacobian_dot_qdot, position_hessian)
 from tpp_ros.robot.model import load_robot, robot_from_dict
@@ -406,6 +407,25 @@ def test_batched_end_point_jacobian_and_bias_equal_the_hessian_forms(robot, stat
     H = position_hessian(robot, q)
     np.testing.assert_allclose(end_point_bias(robot, fr, qd.T).T,
                                np.einsum('nkij,ni,nj->nk', H, qd, qd), rtol=0, atol=1e-12)
+
+
+def test_the_bias_from_a_jacobian_at_hand_is_the_same(robot, states):
+    """end_point_bias(jacobian=J) is its own Jacobian's bias, to the bit."""
+    q, qd, _ = states
+    fr = chain_frames(robot, q)
+    np.testing.assert_array_equal(
+        end_point_bias(robot, fr, qd.T, jacobian=end_point_jacobian(robot, fr)),
+        end_point_bias(robot, fr, qd.T))
+
+
+@pytest.mark.parametrize('gravity', [True, False])
+def test_the_sampling_inverse_dynamics_agrees_with_lagrange_euler(robot, states, gravity):
+    """inverse_dynamics3 (its own one-set pass on all-revolute chains) against Eq. 15-16."""
+    q, qd, qdd = states
+    np.testing.assert_allclose(inverse_dynamics3(robot, chain_frames(robot, q), qd, qdd,
+                                                 gravity=gravity),
+                               le.inverse_dynamics(robot, q, qd, qdd, gravity=gravity),
+                               rtol=0, atol=TORQUE_TOL)
 
 
 def test_jacobian_dot_qdot_is_end_point_acceleration(robot, states):

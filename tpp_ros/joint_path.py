@@ -250,7 +250,8 @@ class JointPath:
         for part in _chunks(len(s)):
             inv = kin.inverse(J[..., part])
             dq[:, part] = kin.apply(inv, x_s[:, part])
-            bias = kin.task_bias(frames_part(fr, part), dq[:, part], self.dim)
+            bias = kin.task_bias(frames_part(fr, part), dq[:, part], self.dim,
+                                 jacobian=J[..., part])
             ddq[:, part] = kin.apply(inv, x_ss[:, part] - bias)
         pose = task.dim == 6
         return JointSamples(s=s, p=task.p, p_s=task.x_s[:, :3] if pose else task.x_s,

@@ -123,8 +123,11 @@ def end_point_jacobian(robot: RobotModel, fr: ChainFrames) -> np.ndarray:
     return columns
 
 
-def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.ndarray:
+def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray,
+                   jacobian: np.ndarray | None = None) -> np.ndarray:
     """Return J'(q, q_dot) q_dot of the end point (3, N) for qd (n, N) (Eq. 14).
+
+    ``jacobian``: the end point's Jacobian J (3, n, N) on ``fr``, if already at hand.
 
     Column i of J is z_i x (p - o_i) (or z_i); its time derivative times q_dot_i is
 
@@ -138,7 +141,8 @@ def end_point_bias(robot: RobotModel, fr: ChainFrames, qd: np.ndarray) -> np.nda
     a = b, so J' q_dot = sum_b (omega_(b-1) + omega_b) x q_dot_b J_b, one cross product
     on all links at once.
     """
-    moved = qd * end_point_jacobian(robot, fr)                # q_dot_i J_i (3, n, N)
+    J = end_point_jacobian(robot, fr) if jacobian is None else jacobian
+    moved = qd * J                                            # q_dot_i J_i (3, n, N)
     turn = qd * fr.z[:, :robot.dof]                           # q_dot_i z_i
     if not robot.revolute.all():
         turn = np.where(robot.revolute[:, None], turn, 0.0)
@@ -209,6 +213,23 @@ def link_inertia(robot: RobotModel, fr: ChainFrames) -> LinkInertia:
     for b in range(3):
         tensor[:, b] = rotated[0] * R[b, 0] + rotated[1] * R[b, 1] + rotated[2] * R[b, 2]
     return LinkInertia(com=com, tensor=tensor, lever=lever)
+
+
+def link_inertia_times(robot: RobotModel, fr: ChainFrames, u: np.ndarray) -> np.ndarray:
+    """Return I_b u = R (I (R^T u)) for vectors u (3, n, k, N) on the links, base frame.
+
+    In the link frames, where the inertia I of each link is constant: cheaper than forming
+    the base-frame tensors R I R^T.
+    """
+    R = fr.R[:, :, 1:, None]                                  # (3, 3, n, 1, N)
+    inertia = robot.inertia[:, :, :, None, None]              # (n, 3, 3, 1, 1)
+    local = [R[0, c] * u[0] + R[1, c] * u[1] + R[2, c] * u[2] for c in range(3)]
+    if np.count_nonzero(robot.inertia - robot.inertia * np.eye(3)):
+        body = [inertia[:, b, 0] * local[0] + inertia[:, b, 1] * local[1]
+                + inertia[:, b, 2] * local[2] for b in range(3)]
+    else:                     # principal axes along the link frame's: the same, without zeros
+        body = [inertia[:, b, b] * local[b] for b in range(3)]
+    return R[:, 0] * body[0] + R[:, 1] * body[1] + R[:, 2] * body[2]
 
 
 def link_centres(robot: RobotModel, fr: ChainFrames):
@@ -299,7 +320,38 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
 
 def inverse_dynamics3(robot: RobotModel, fr: ChainFrames, qd: np.ndarray, qdd: np.ndarray,
                       gravity: bool = True) -> np.ndarray:
-    """Joint torques (N, n) for states (q of ``fr``, qd, qdd of shape (N, n))."""
-    base = (-robot.gravity if gravity else np.zeros(3))[:, None, None]
-    tau = newton_euler3(robot, fr, link_inertia(robot, fr), qd.T[:, None], qdd.T[:, None], base)
-    return tau[:, 0].T
+    """Joint torques (N, n) for states (q of ``fr``, qd, qdd of shape (N, n)).
+
+    An all-revolute chain takes :func:`newton_euler3`'s recursion for its one motion set in
+    fewer passes (the sampled trajectory's torques: numpy calls, not nodes, are their cost):
+    the lever arms r_i = o_(i+1) - o_i and c_i - o_(i+1) stacked so that alpha x (.) and
+    omega x (omega x (.)) take both at once, the inertias applied in the link frames
+    (:func:`link_inertia_times`, on alpha and omega together), and the moment about axis i
+    as z_i . M_i - f_i . (z_i x o_i) (see tpp_ros.robot.reduced_dynamics).
+    """
+    base = -robot.gravity if gravity else np.zeros(3)
+    qdT, qddT = np.ascontiguousarray(qd.T), np.ascontiguousarray(qdd.T)       # (n, N)
+    if not robot.revolute.all():
+        return newton_euler3(robot, fr, link_inertia(robot, fr), qdT[:, None], qddT[:, None],
+                             base[:, None, None])[:, 0].T
+    n = robot.dof
+    z, origin = fr.z[:, :n], fr.o[:, :n]
+    com, lever = link_centres(robot, fr)
+    spin = qdT * z                                            # q_dot_i z_i
+    omega = cumsum_links(spin)                                # of link i
+    alpha = cumsum_links(qddT * z + cross3(omega - spin, spin))
+    arms = np.stack((fr.o[:, 1:] - origin, lever), axis=1)    # (3, 2, n, N)
+    turning = omega[:, None]
+    accel = cross3(alpha[:, None], arms) + cross3(turning, cross3(turning, arms))
+    # The centres of mass: the origin o_(i+1)'s acceleration (the base's fictitious one,
+    # minus gravity, plus the steps along r_j, j <= i), then the lever's.
+    acc_c = cumsum_links(accel[:, 0]) + accel[:, 1] + base[:, None, None]
+    inertia = link_inertia_times(robot, fr, np.stack((alpha, omega), axis=2))
+    moment_c = inertia[:, :, 0] + cross3(omega, inertia[:, :, 1])  # I alpha + omega x I omega
+    force = robot.mass[:, None] * acc_c
+    f = cumsum_links(force, reverse=True)
+    moment = cumsum_links(cross3(com, force) + moment_c, reverse=True)
+    axis_x_origin = cross3(z, origin)
+    tau = (z[0] * moment[0] + z[1] * moment[1] + z[2] * moment[2]
+           - (f[0] * axis_x_origin[0] + f[1] * axis_x_origin[1] + f[2] * axis_x_origin[2]))
+    return (tau + robot.actuator_inertia[:, None] * qddT).T

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tpp_ros.robot.chain import chain_frames, ChainFrames, cross3, cumsum_links, link_centres
+from tpp_ros.robot.chain import chain_frames, ChainFrames, cross3, cumsum_links, link_centres, \
+    link_inertia_times
 from tpp_ros.robot.model import RobotModel
 
 #: Nodes per recursion, so that its (3, n, 2, N) temporaries stay near the CPU (as
@@ -65,23 +66,6 @@ def _along(a: np.ndarray, v: np.ndarray, w: np.ndarray | None = None) -> np.ndar
     return sum(terms[1:], terms[0]) if terms else np.zeros(v.shape[1:])
 
 
-def _inertia_times(robot: RobotModel, fr: ChainFrames, u: np.ndarray) -> np.ndarray:
-    """Return I_b u = R (I (R^T u)) for vectors u (3, n, k, N) on the links, base frame.
-
-    In the link frames, where the inertia I of each link is constant: cheaper than forming
-    the base-frame tensors R I R^T.
-    """
-    R = fr.R[:, :, 1:, None]                                  # (3, 3, n, 1, N)
-    inertia = robot.inertia[:, :, :, None, None]              # (n, 3, 3, 1, 1)
-    local = [R[0, c] * u[0] + R[1, c] * u[1] + R[2, c] * u[2] for c in range(3)]
-    if np.count_nonzero(robot.inertia - robot.inertia * np.eye(3)):
-        body = [inertia[:, b, 0] * local[0] + inertia[:, b, 1] * local[1]
-                + inertia[:, b, 2] * local[2] for b in range(3)]
-    else:                     # principal axes along the link frame's: the same, without zeros
-        body = [inertia[:, b, b] * local[b] for b in range(3)]
-    return R[:, 0] * body[0] + R[:, 1] * body[1] + R[:, 2] * body[2]
-
-
 def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.ndarray):
     """m, b, g (each (N, n)) for q', q'' of shape (n, N) on the frames ``fr``.
 
@@ -115,7 +99,7 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
     arm = cross3(alpha, lever[:, :, None])                    # set 0: omega_i x (c_i - o_i+1)
     acc_c = cumsum_links(step) + arm                         # of the centres of mass
     acc_c[:, :, 1] += cross3(omega, arm[:, :, 0])
-    moment_c = _inertia_times(robot, fr, alpha)               # set 0: I_i omega_i
+    moment_c = link_inertia_times(robot, fr, alpha)               # set 0: I_i omega_i
     moment_c[:, :, 1] += cross3(omega, moment_c[:, :, 0])     # omega x I omega
     # Back from the tip: f_i = sum_{l>=i} F_l, the moment about o_i is
     # sum_{l>=i} (c_l x F_l + N_l) - o_i x f_i, and z_i . (o_i x f_i) = f_i . (z_i x o_i).

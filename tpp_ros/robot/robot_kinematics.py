@@ -15,7 +15,8 @@ Both answer the same questions, batched over N grid points, for a task dimension
 
 - ``frames(q)``: the forward kinematics (an opaque frames record, reused by the rest);
 - ``tool_pose(q)``: p (N, 3), R (N, 3, 3);
-- ``task_jacobian(fr, dim)`` and ``task_bias(fr, dq, dim)`` (J-dot q-dot, (dim, N));
+- ``task_jacobian(fr, dim)`` and ``task_bias(fr, dq, dim, jacobian=None)`` (J-dot q-dot,
+  (dim, N); the Jacobian on fr may be handed in, when at hand);
 - ``inverse(J)`` / ``apply(inv, v)``: the batched J^-1 and its product with (dim, N);
 - ``smallest_singular_value(J)`` (N,) and ``singularity(...)``: refusal naming s (and joint);
 - ``reduced_dynamics(q, dq, ddq, fr)`` (m, b, g of Eq. 21), ``inverse_dynamics(fr, qd, qdd)``;
@@ -144,9 +145,9 @@ class DHKinematics:
         """End-point Jacobian (3, 3, N)."""
         return end_point_jacobian(self.robot, fr)
 
-    def task_bias(self, fr, dq, dim: int = 3):
-        """J-dot q-dot of the end point (3, N) for dq (n, N)."""
-        return end_point_bias(self.robot, fr, dq)
+    def task_bias(self, fr, dq, dim: int = 3, jacobian=None):
+        """J-dot q-dot of the end point (3, N) for dq (n, N); ``jacobian``: J on fr, if known."""
+        return end_point_bias(self.robot, fr, dq, jacobian)
 
     def inverse(self, J):
         """Return the batched inverse of J (3, 3, N)."""
@@ -391,8 +392,8 @@ class SerialKinematics:
         J = tool_jacobian(self.chain, fr)
         return J if dim == 6 else J[:3]
 
-    def task_bias(self, fr, dq, dim: int):
-        """J-dot q-dot (dim, N) of the tool for dq (n, N)."""
+    def task_bias(self, fr, dq, dim: int, jacobian=None):
+        """J-dot q-dot (dim, N) of the tool for dq (n, N) (the recursion needs no ``jacobian``)."""
         bias = tool_bias(self.chain, fr, dq)
         return bias if dim == 6 else bias[:3]
 
