@@ -21,7 +21,7 @@ import pytest
 from robots import puma, PUMA_A3_PRINTED_YAML, random_robot, random_robot_dict, random_states
 from tpp_ros.reference import lagrange_euler as le
 from tpp_ros.robot import dynamics as rnea, reduced_dynamics as reduced
-from tpp_ros.robot.chain import chain_frames, end_point_bias, end_point_jacobian, \
+from tpp_ros.robot.chain import chain_frames, cos_sin, end_point_bias, end_point_jacobian, \
     inverse_dynamics3
 from tpp_ros.robot.kinematics import (forward_kinematics, frame_transforms, jacobian,
                                       jacobian_dot_qdot, position_hessian)
@@ -407,6 +407,16 @@ def test_batched_end_point_jacobian_and_bias_equal_the_hessian_forms(robot, stat
     H = position_hessian(robot, q)
     np.testing.assert_allclose(end_point_bias(robot, fr, qd.T).T,
                                np.einsum('nkij,ni,nj->nk', H, qd, qd), rtol=0, atol=1e-12)
+
+
+def test_cos_sin_by_the_half_angle_tangent_is_within_rounding():
+    """chain.cos_sin against np.cos, np.sin: within 2 rounding units of 1, also at +-pi."""
+    theta = np.concatenate([np.random.default_rng(3).uniform(-10.0, 10.0, 100000),
+                            [0.0, np.pi, -np.pi, 0.5 * np.pi, -0.5 * np.pi, 2 * np.pi, 1e-300]])
+    c, s = cos_sin(theta)
+    np.testing.assert_allclose(c, np.cos(theta), rtol=0, atol=2.5e-16)
+    np.testing.assert_allclose(s, np.sin(theta), rtol=0, atol=2.5e-16)
+    assert np.all(c * c + s * s <= 1.0 + 4.5e-16)
 
 
 def test_the_bias_from_a_jacobian_at_hand_is_the_same(robot, states):
