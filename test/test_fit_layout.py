@@ -22,6 +22,22 @@ def test_median_by_partition_is_np_median_to_the_bit(shape):
         np.testing.assert_array_equal(_median_last(x), np.median(x, axis=-1, keepdims=True))
 
 
+@pytest.mark.parametrize('scale', [1e-8, 0.5, 3.0, 6.3, 9.42, 20.0])
+def test_wrap_is_the_remainder_to_the_bit(scale):
+    """The wrap (a remainder only outside [-3 pi, 3 pi)) is (q + pi) % (2 pi) - pi, 0 signs too."""
+    two_pi = 2.0 * np.pi
+    edges = np.array([0.0, -0.0, np.pi, -np.pi, 3 * np.pi, -3 * np.pi, two_pi, -two_pi,
+                      np.nextafter(np.pi, 0), np.nextafter(-np.pi, 0), np.nextafter(3 * np.pi, 0),
+                      np.nextafter(-3 * np.pi, 0), 1e-300, -1e-300])
+    q = np.concatenate([edges, np.random.default_rng(7).uniform(-scale, scale, 20000)])
+    for x in (q, q.reshape(-1, 2), np.array([np.nan, 1.0]), np.array([np.inf, 1.0]), q[:0]):
+        with np.errstate(invalid='ignore'):
+            want = (x + np.pi) % two_pi - np.pi
+            got = wrap(x)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+
+
 def _first_jump_node_major(s, q, revolute):
     """(node, joint) of the first jump by the node-major rule, or None."""
     step = np.diff(q, axis=0)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpp_ros.robot.kinematics import forward_kinematics, jacobian
+from tpp_ros.robot.chain import cos_sin
+from tpp_ros.robot.kinematics import forward_kinematics, jacobian, wrap
 from tpp_ros.robot.model import RobotModel
 
 #: Branch names of the closed-form PUMA solution, (shoulder sign, elbow sign).
@@ -61,7 +62,7 @@ class Puma3rGeometry:
         self._psi_abs = np.arccos(np.minimum(np.maximum(cos_psi, -1.0), 1.0))
         self._azimuth = np.arctan2(p[:, 1], p[:, 0])
         self._y = -p[:, 2]
-        self._sin_psi, self._cos_psi = np.sin(self._psi_abs), np.cos(self._psi_abs)
+        self._cos_psi, self._sin_psi = cos_sin(self._psi_abs)
         self._robot, self._a2, self._d3, self._rho = robot, a2, d3, rho
         self._phi = np.arctan2(d4, a3)
 
@@ -75,7 +76,7 @@ class Puma3rGeometry:
                                                   self._a2 + self._rho * self._cos_psi)
         q3 = psi + self._phi
         q = np.stack((q1, q2, q3), axis=1) - self._robot.theta
-        q = (q + np.pi) % (2.0 * np.pi) - np.pi         # wrap to [-pi, pi)
+        q = wrap(q)                                     # to [-pi, pi)
         return IkSolution(q=q, reachable=self.reachable)
 
 

@@ -14,6 +14,24 @@ import numpy as np
 from tpp_ros.robot.model import RobotModel
 
 
+_TWO_PI = 2.0 * np.pi
+
+
+def wrap(q):
+    """Return angles wrapped to [-pi, pi): ``(q + pi) % (2 pi) - pi`` to the bit.
+
+    numpy's float remainder is slow (fmod, element by element); for r = q + pi in
+    [-2 pi, 4 pi) (IK angles, steps between wrapped angles) it is r + 2 pi for r < 0 (as the
+    remainder itself adds it), r - 2 pi (exact: Sterbenz) from 2 pi on, else r.
+    """
+    r = np.asarray(q) + np.pi
+    if r.size and r.min() >= -_TWO_PI and r.max() < 2.0 * _TWO_PI:       # False for NaN
+        r = np.where(r < 0.0, r + _TWO_PI, np.where(r >= _TWO_PI, r - _TWO_PI, r))
+    else:
+        r = r % _TWO_PI
+    return r - np.pi
+
+
 def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (..., 3) arrays (cheaper than ``np.cross`` for small n)."""
     u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]

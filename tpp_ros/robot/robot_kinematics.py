@@ -40,6 +40,7 @@ from tpp_ros.robot.chain import chain_frames, det3, end_point_bias, end_point_ja
     inverse3, inverse_dynamics3, matvec3
 from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, Puma3rGeometry, \
     PUMA_BRANCHES
+from tpp_ros.robot.kinematics import wrap
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 from tpp_ros.robot.serial_dynamics import _base_acc, serial_frames, serial_newton_euler, \
     serial_reduced_dynamics, tool_bias, tool_jacobian
@@ -60,11 +61,6 @@ JUMP_MIN = 0.3
 _LIMIT_SLACK = 1e-12
 #: Joints the planner plans for each task dimension.
 TASK_JOINTS = {3: 3, 6: 6}
-
-
-def wrap(q):
-    """Return angles wrapped to [-pi, pi)."""
-    return (q + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def travel(q):
