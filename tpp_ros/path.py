@@ -253,9 +253,19 @@ class BezierPath(Path):
         """|p_u(u)| from the Bernstein quartic |p_u|^2, exact to rounding also at a zero end."""
         b = self._speed2
         w = 1.0 - u
-        w2, u2 = w * w, u * u
-        sq = w2 * (b[0] * w2 + b[1] * (w * u) + b[2] * u2) + u2 * (b[3] * (w * u) + b[4] * u2)
-        return np.sqrt(np.maximum(sq, 0.0))
+        w2, u2, wu = w * w, u * u, w * u
+        # w2 (b0 w2 + b1 w u + b2 u2) + u2 (b3 w u + b4 u2), in place: on the quadrature's
+        # (8, N) nodes the temporaries, not the products, are the cost.
+        sq = b[0] * w2
+        sq += b[1] * wu
+        sq += b[2] * u2
+        sq *= w2
+        tail = b[3] * wu
+        tail += b[4] * u2
+        tail *= u2
+        sq += tail
+        np.maximum(sq, 0.0, out=sq)
+        return np.sqrt(sq, out=sq)
 
     def _integrate_speed(self, u0, u1):
         """Return int_{u0}^{u1} |p_u| du by 8-point Gauss-Legendre for 1-D arrays u0, u1."""
