@@ -15,7 +15,8 @@ Both answer the same questions, batched over N grid points, for a task dimension
 
 - ``frames(q)``: the forward kinematics (an opaque frames record, reused by the rest);
 - ``tool_pose(q)``: p (N, 3), R (N, 3, 3);
-- ``task_jacobian(fr, dim)`` and ``task_bias(fr, dq, dim)`` (J-dot q-dot, (dim, N));
+- ``task_jacobian(fr, dim)`` and ``task_bias(fr, dq, dim, jacobian=None)`` (J-dot q-dot,
+  (dim, N); the Jacobian on fr may be handed in, when at hand);
 - ``inverse(J)`` / ``apply(inv, v)``: the batched J^-1 and its product with (dim, N);
 - ``smallest_singular_value(J)`` (N,) and ``singularity(...)``: refusal naming s (and joint);
 - ``reduced_dynamics(q, dq, ddq, fr)`` (m, b, g of Eq. 21), ``inverse_dynamics(fr, qd, qdd)``;
@@ -39,6 +40,7 @@ from tpp_ros.robot.chain import chain_frames, det3, end_point_bias, end_point_ja
     inverse3, inverse_dynamics3, matvec3
 from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, Puma3rGeometry, \
     PUMA_BRANCHES
+from tpp_ros.robot.kinematics import wrap
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 from tpp_ros.robot.serial_dynamics import _base_acc, serial_frames, serial_newton_euler, \
     serial_reduced_dynamics, tool_bias, tool_jacobian
@@ -59,11 +61,6 @@ JUMP_MIN = 0.3
 _LIMIT_SLACK = 1e-12
 #: Joints the planner plans for each task dimension.
 TASK_JOINTS = {3: 3, 6: 6}
-
-
-def wrap(q):
-    """Return angles wrapped to [-pi, pi)."""
-    return (q + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def travel(q):
@@ -144,9 +141,9 @@ class DHKinematics:
         """End-point Jacobian (3, 3, N)."""
         return end_point_jacobian(self.robot, fr)
 
-    def task_bias(self, fr, dq, dim: int = 3):
-        """J-dot q-dot of the end point (3, N) for dq (n, N)."""
-        return end_point_bias(self.robot, fr, dq)
+    def task_bias(self, fr, dq, dim: int = 3, jacobian=None):
+        """J-dot q-dot of the end point (3, N) for dq (n, N); ``jacobian``: J on fr, if known."""
+        return end_point_bias(self.robot, fr, dq, jacobian)
 
     def inverse(self, J):
         """Return the batched inverse of J (3, 3, N)."""
@@ -391,8 +388,8 @@ class SerialKinematics:
         J = tool_jacobian(self.chain, fr)
         return J if dim == 6 else J[:3]
 
-    def task_bias(self, fr, dq, dim: int):
-        """J-dot q-dot (dim, N) of the tool for dq (n, N)."""
+    def task_bias(self, fr, dq, dim: int, jacobian=None):
+        """J-dot q-dot (dim, N) of the tool for dq (n, N) (the recursion needs no ``jacobian``)."""
         bias = tool_bias(self.chain, fr, dq)
         return bias if dim == 6 else bias[:3]
 
