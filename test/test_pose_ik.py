@@ -376,6 +376,30 @@ def test_position_ik_of_a_three_joint_chain(puma):
         ik.position_ik(arm, p * np.nan, q)
 
 
+def test_inverse6_by_blocks_agrees_with_lu(robot):
+    """inverse6: the block inverse agrees with LU, and is LU near a wrist singularity.
+
+    On a few nodes it is LU too; an exactly singular Jacobian raises LinAlgError, as
+    np.linalg.inv does.
+    """
+    q = _random_q(robot, 500, seed=7)
+    q[:6, 4] = [0.0, 1e-9, 1e-6, 1e-3, 0.05, 0.2]    # joint 5 near 0: D ill-conditioned
+    J = tool_jacobian(robot, serial_frames(robot, q))
+    Jn = np.transpose(J, (2, 0, 1))
+    exact = np.linalg.inv(Jn)
+    inv = ik.inverse6(J)
+    assert inv.shape == (500, 6, 6)
+    scale = np.abs(exact).max(axis=(1, 2))[:, None, None]
+    cond = np.linalg.cond(Jn)[:, None, None]
+    assert np.all(np.abs(inv - exact) <= 1e-14 * cond * scale)
+    np.testing.assert_array_equal(inv[:3], exact[:3])    # LU where D is near singular
+    np.testing.assert_array_equal(ik.inverse6(J[..., 6:20]), exact[6:20])    # a few nodes
+    singular = J.copy()
+    singular[:, 1, 123] = 0.0                            # an arm joint's column
+    with pytest.raises(np.linalg.LinAlgError):
+        ik.inverse6(singular)
+
+
 def test_the_kinematics_singular_values_and_inverse_of_6x6_jacobians(robot):
     """SerialKinematics: exact (SVD) below 10x the threshold, a lower bound above it.
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from tpp_ros.errors import TppError
 from tpp_ros.orientation import quaternion_to_matrix
+from tpp_ros.robot.chain import inverse3
 from tpp_ros.robot.serial_chain import SerialChain
 from tpp_ros.robot.serial_dynamics import serial_frames, tool_jacobian, tool_pose
 
@@ -736,6 +737,57 @@ def fit_joint_limits(chain: SerialChain, s, q):
                                f'{scale(hi[j]):.1f}] {unit} on this IK branch (here '
                                f'{scale(q[k, j]):.1f} {unit})', s=s[k], joint=_joint(chain, j))
     return q, None
+
+
+#: The wrist block D of :func:`inverse6` is inverted by its adjugate where |det D| is at
+#: least this fraction of the product of its column lengths (its condition number then stays
+#: below ~30); elsewhere, and on batches under INVERSE6_BLOCKS_FROM nodes (where the per-call
+#: cost of the blocks exceeds LAPACK's per-matrix cost), LU.
+WRIST_BLOCK_MIN = 0.1
+INVERSE6_BLOCKS_FROM = 64
+
+
+def _times3(A, B):
+    """Return the products A B (3, 3, N) of 3x3 matrices A, B (3, 3, N)."""
+    return np.einsum('ikN,kjN->ijN', A, B)
+
+
+def inverse6(J6) -> np.ndarray:
+    """Return the inverses (N, 6, 6) of 6x6 Jacobians J6 (6, 6, N) (a view of (6, 6, N)).
+
+    By 3x3 blocks, ``J = [[A, B], [C, D]]`` (linear / angular rows, arm / wrist joints), with
+    the Schur complement ``S = A - B D^-1 C`` of the wrist's angular block D:
+
+        J^-1 = [[S^-1, -S^-1 F], [-E S^-1, D^-1 + E S^-1 F]],  E = D^-1 C, F = B D^-1
+
+    each 3x3 inverse by its adjugate (a few numpy calls on all nodes instead of one LAPACK
+    call per node: ~3x faster on 1000 nodes). ``det J = det D det S``, so D is singular only
+    where J is (the wrist singularity of UR and spherical-wrist arms). Nodes where D is
+    ill-conditioned (or S exactly singular) are inverted by LU, which raises
+    ``np.linalg.LinAlgError`` where J is exactly singular, as ``np.linalg.inv`` does.
+    """
+    N = J6.shape[-1]
+    if N < INVERSE6_BLOCKS_FROM:
+        return np.linalg.inv(np.transpose(J6, (2, 0, 1)))
+    A, B, C, D = J6[:3, :3], J6[:3, 3:], J6[3:, :3], J6[3:, 3:]
+    inv = np.empty((6, 6, N))
+    # A nearly singular D may overflow; those nodes are left to LU below.
+    with np.errstate(over='ignore', invalid='ignore'):
+        D_inv, det_D = inverse3(D)
+        E, F = _times3(D_inv, C), _times3(B, D_inv)
+        S_inv, det_S = inverse3(A - _times3(B, E))
+        ES = _times3(E, S_inv)
+        inv[:3, :3] = S_inv
+        inv[:3, 3:] = -_times3(S_inv, F)
+        inv[3:, :3] = -ES
+        inv[3:, 3:] = D_inv + _times3(ES, F)
+        columns = np.sqrt((D * D).sum(axis=0)).prod(axis=0)
+        blocks = ((np.abs(det_D) >= WRIST_BLOCK_MIN * columns) & (det_S != 0.0)
+                  & np.isfinite(inv).all(axis=(0, 1)))
+    if not blocks.all():
+        lu = ~blocks
+        inv[..., lu] = np.moveaxis(np.linalg.inv(np.moveaxis(J6[..., lu], -1, 0)), 0, -1)
+    return np.moveaxis(inv, -1, 0)
 
 
 def smallest_singular_values(J6) -> np.ndarray:

@@ -407,7 +407,7 @@ class SerialKinematics:
         known, self._inverse_of = self._inverse_of, None
         if known is not None and _same_array(J, known[0]):
             return known[1]
-        return np.linalg.inv(np.transpose(J, (2, 0, 1)))
+        return pose_ik.inverse6(J)
 
     def apply(self, inv, v):
         """Return J^-1 v for v (d, N), ``inv`` from :meth:`inverse`."""
@@ -425,16 +425,16 @@ class SerialKinematics:
         """
         if J.shape[0] == 3:
             return smallest_singular_value3(J)
-        Jn = np.transpose(J, (2, 0, 1))
         try:
-            inv = np.linalg.inv(Jn)
+            inv = pose_ik.inverse6(J)
         except np.linalg.LinAlgError:                  # exactly singular somewhere
             return pose_ik.smallest_singular_values(J)
         with np.errstate(over='ignore', invalid='ignore'):
             bound = 1.0 / np.sqrt((inv * inv).sum(axis=(1, 2)))
         low = ~(bound >= 10.0 * pose_ik.MIN_POSE_SINGULAR_VALUE)      # NaN too
         if low.any():
-            bound[low] = np.linalg.svd(Jn[low], compute_uv=False)[:, -1]
+            bound[low] = np.linalg.svd(np.transpose(J[..., low], (2, 0, 1)),
+                                       compute_uv=False)[:, -1]
         self._inverse_of = (J, inv)
         return bound
 
