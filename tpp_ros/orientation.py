@@ -277,13 +277,26 @@ def _jet_mul(a, b):
     once for all three on small jets, see :data:`_LEFT_MAX`).
     """
     if a.size <= _LEFT_MAX:
-        left = _left(a)
+        return _leibniz(_left_times(_left(a)), b)
+    return _leibniz(_component_times(a), b)
 
-        def times(orders, x):
-            return _apply_left(left[:, :, orders], x)
-    else:
-        def times(orders, x):
-            return _mul_components(a[:, orders], x)
+
+def _left_times(left):
+    """Return times(orders, x) = a[:, orders] x for L(a) (4, 4, 3, ...) of a jet a."""
+    def times(orders, x):
+        return _apply_left(left[:, :, orders], x)
+    return times
+
+
+def _component_times(a):
+    """Return times(orders, x) = a[:, orders] x, component by component, for a jet a."""
+    def times(orders, x):
+        return _mul_components(a[:, orders], x)
+    return times
+
+
+def _leibniz(times, b):
+    """Return the jet a b (4, 3, ...) by Leibniz's rule; ``times(orders, x)``: a[:, orders] x."""
     out = times(slice(0, 3), b[:, 0:1])
     once = times(slice(0, 2), b[:, 1:2])
     out[:, 1] += once[:, 0]
@@ -325,10 +338,17 @@ def _jet_slerp(a, b, u):
 
     With t = u (jet (u, 1, 0)): ``(t L)' = L + u L'`` and ``(t L)'' = 2 L' + u L''``.
     """
-    log = _jet_log(_jet_mul(a * _CONJ[:, None, None, None], b))
+    if a.size <= _LEFT_MAX:
+        # L(a*) = L(a)^T exactly (a_w 1 plus an antisymmetric part linear in a's vector):
+        # one L for both products.
+        left = _left(a)
+        times, conj_times = _left_times(left), _left_times(np.swapaxes(left, 0, 1))
+    else:
+        times, conj_times = _component_times(a), _component_times(a * _CONJ[:, None, None, None])
+    log = _jet_log(_leibniz(conj_times, b))
     v = np.stack([u * log[:, 0], log[:, 0] + u * log[:, 1], 2.0 * log[:, 1] + u * log[:, 2]],
                  axis=1)
-    return _jet_mul(a, _jet_exp(v))
+    return _leibniz(times, _jet_exp(v))
 
 
 def _constant_slerp_jet(q0, q1, u):
