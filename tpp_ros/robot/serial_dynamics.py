@@ -31,6 +31,8 @@ class _Aligned:
     axes: np.ndarray       # (n, 3, 3) principal axes (columns) in the aligned frame
     tool_R: np.ndarray     # (3, 3) tool rotation in the last aligned frame
     tool_p: np.ndarray     # (3,) tool origin in the last aligned frame
+    turned: np.ndarray     # (n,) bool: C_j is not exactly the identity
+    offset: np.ndarray     # (n,) bool: t_j is not exactly zero
 
 
 def _z_to(axis: np.ndarray) -> np.ndarray:
@@ -67,7 +69,9 @@ def _aligned(chain: SerialChain) -> _Aligned:
         eig[j], axes[j] = np.linalg.eigh(Ra[j].T @ chain.inertia[j] @ Ra[j])
     result = _Aligned(C=C, t=t, com=com, eig=eig, axes=axes,
                       tool_R=Ra[n - 1].T @ chain.tool[:3, :3],
-                      tool_p=Ra[n - 1].T @ chain.tool[:3, 3])
+                      tool_p=Ra[n - 1].T @ chain.tool[:3, 3],
+                      turned=np.array([not np.array_equal(c, np.eye(3)) for c in C]),
+                      offset=np.any(t != 0.0, axis=1))
     object.__setattr__(chain, '_aligned_cache', result)   # derived data, not a field
     return result
 
@@ -127,9 +131,11 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
             G = np.broadcast_to(C[:, :, None], (3, 3, N))
             base = np.broadcast_to(t[:, None], (3, N))
         else:
+            # F C and p + F t, skipping an exact identity C or zero t (parallel axes, as
+            # on the UR elbow and wrist 1): the same numbers.
             F = R[:, :, j - 1]
-            G = np.einsum('icN,cb->ibN', F, C)                 # F C
-            base = p[:, j - 1] + np.einsum('icN,c->iN', F, t)   # + F t
+            G = np.einsum('icN,cb->ibN', F, C) if k.turned[j] else F
+            base = p[:, j - 1] + np.einsum('icN,c->iN', F, t) if k.offset[j] else p[:, j - 1]
         if chain.revolute[j]:
             c, s = np.cos(qT[j]), np.sin(qT[j])
             R[:, 0, j] = G[:, 0] * c + G[:, 1] * s
