@@ -103,13 +103,13 @@ class SerialFrames:
                    for a in range(3))
 
     def inertia_times(self, u: np.ndarray) -> np.ndarray:
-        """Return I u (3, n, k, N) for vectors u (3, n, k, N), without forming I."""
-        out = 0.0
-        for a in range(3):
-            e = self.principal[a][:, :, None]                  # (3, n, 1, N), contiguous
-            dot = e[0] * u[0] + e[1] * u[1] + e[2] * u[2]
-            out = out + e * (self.moments[:, a][:, None, None] * dot)
-        return out
+        """Return I u (3, n, k, N) for vectors u (3, n, k, N), without forming I.
+
+        ``I u = sum_a moments_a e_a (e_a . u)``: two contractions over the principal axes.
+        """
+        along = np.einsum('ainN,inkN->ankN', self.principal, u)          # e_a . u
+        along *= self.moments.T[:, :, None, None]
+        return np.einsum('ainN,ankN->inkN', self.principal, along)
 
     @property
     def z(self) -> np.ndarray:
