@@ -761,10 +761,11 @@ def inverse6(J6) -> np.ndarray:
         J^-1 = [[S^-1, -S^-1 F], [-E S^-1, D^-1 + E S^-1 F]],  E = D^-1 C, F = B D^-1
 
     each 3x3 inverse by its adjugate (a few numpy calls on all nodes instead of one LAPACK
-    call per node: ~3x faster on 1000 nodes). ``det J = det D det S``, so D is singular only
-    where J is (the wrist singularity of UR and spherical-wrist arms). Nodes where D is
-    ill-conditioned (or S exactly singular) are inverted by LU, which raises
-    ``np.linalg.LinAlgError`` where J is exactly singular, as ``np.linalg.inv`` does.
+    call per node: ~3x faster on 1000 nodes). On UR and spherical-wrist arms D, the wrist
+    axes, is singular exactly at the wrist singularity, where J is too (``det J = det D det
+    S``). Nodes where D is ill-conditioned (any arm) or S exactly singular are inverted by
+    LU, which raises ``np.linalg.LinAlgError`` where J is exactly singular, as
+    ``np.linalg.inv`` does.
     """
     N = J6.shape[-1]
     if N < INVERSE6_BLOCKS_FROM:
