@@ -740,9 +740,10 @@ def fit_joint_limits(chain: SerialChain, s, q):
 
 
 #: The wrist block D of :func:`inverse6` is inverted by its adjugate where |det D| is at
-#: least this fraction of the product of its column lengths (its condition number then stays
-#: below ~30); elsewhere, and on batches under INVERSE6_BLOCKS_FROM nodes (where the per-call
-#: cost of the blocks exceeds LAPACK's per-matrix cost), LU.
+#: least this fraction of the product of its column lengths (with unit columns, the angular
+#: ones of revolute joints, its condition number is then below 26); elsewhere, and on
+#: batches under INVERSE6_BLOCKS_FROM nodes (where the per-call cost of the blocks exceeds
+#: LAPACK's per-matrix cost), LU.
 WRIST_BLOCK_MIN = 0.1
 INVERSE6_BLOCKS_FROM = 64
 
