@@ -743,9 +743,9 @@ def fit_joint_limits(chain: SerialChain, s, q):
 #: least this fraction of the product of its column lengths (with unit columns, the angular
 #: ones of revolute joints, its condition number is then below 26); elsewhere, and on
 #: batches under INVERSE6_BLOCKS_FROM nodes (where the per-call cost of the blocks exceeds
-#: LAPACK's per-matrix cost), LU.
+#: LAPACK's per-matrix cost: equal at ~128 nodes, blocks 1.35x faster at 200, 3x at 1000), LU.
 WRIST_BLOCK_MIN = 0.1
-INVERSE6_BLOCKS_FROM = 64
+INVERSE6_BLOCKS_FROM = 128
 
 
 def _times3(A, B):
