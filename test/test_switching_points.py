@@ -1,10 +1,13 @@
 """Switching points: the planner's agree with the paper's characterisation (Eq. 24-25)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from tpp_ros import paper
 from tpp_ros.planner import plan_path, PlanOptions
+from tpp_ros.planning.phase_plane import time_optimal_profile
 from tpp_ros.reference.tangency import active_pair, tangency_residual
 from tpp_ros.resources import default_robot_path
 from tpp_ros.robot.model import load_robot
@@ -70,3 +73,21 @@ def test_switching_points_are_grid_independent(curve_plan):
     spacing = curve_plan.path_length / 1000
     for (_, a), (_, b) in zip(coarse, fine_points):
         assert abs(a - b) < 3.0 * spacing
+
+
+def test_switching_points_named_when_asked(curve_plan):
+    """The points are named on first access: the same ones as the plan's.
+
+    A copy of the profile (as the drive rows' planner makes) names the same ones, and a
+    profile planned without them has none.
+    """
+    grid = curve_plan.nodes
+    again = time_optimal_profile(curve_plan.rows, corner_nodes=grid.stop_nodes,
+                                 junction_nodes=grid.junction_nodes)
+    assert again.switching_points == curve_plan.profile.switching_points
+    copy = dataclasses.replace(again, mvc=again.mvc.copy())
+    assert copy.switching_points == again.switching_points
+    unnamed = time_optimal_profile(curve_plan.rows, corner_nodes=grid.stop_nodes,
+                                   junction_nodes=grid.junction_nodes, switching_points=False)
+    assert unnamed.switching_points == ()
+    np.testing.assert_array_equal(unnamed.x, again.x)

@@ -105,7 +105,13 @@ class SwitchingPoint:
 
 @dataclass(frozen=True)
 class PhasePlaneProfile:
-    """The optimal profile on the grid and what produced it."""
+    """The optimal profile on the grid and what produced it.
+
+    ``switching_points`` are named when first asked for (:func:`_classify`, a pass over the
+    grid): the profile of a refinement round that the next round replaces, and a plan whose
+    caller never looks at them, need not pay for it. ``switch_inputs`` are its arguments
+    (empty: none to name).
+    """
 
     s: np.ndarray                 # (K+1,) grid
     x: np.ndarray                 # (K+1,) optimal s_dot^2
@@ -114,7 +120,12 @@ class PhasePlaneProfile:
     mvc_grid: np.ndarray          # (K+1,) grid-consistent curve X_k
     controllable: np.ndarray      # (K+1,) backward-integrated curve: the largest x from
     #                               which the end can still be reached
-    switching_points: tuple
+    switch_inputs: tuple = dataclasses.field(default=(), repr=False, compare=False)
+
+    @functools.cached_property
+    def switching_points(self) -> tuple:
+        """The :class:`SwitchingPoint` s of the profile, in order along the path."""
+        return _classify(*self.switch_inputs) if self.switch_inputs else ()
 
     @property
     def s_dot(self) -> np.ndarray:
@@ -421,7 +432,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     ``check_holding=False`` leaves the holding check to the caller (the drive rows hold the
     arm at rest with static friction, see :func:`drive_optimal_profile`);
     ``switching_points=False`` leaves the profile's switching points unnamed (an empty
-    tuple: the branch ranking needs only the times).
+    tuple: the branch ranking needs only the times); else they are named when first asked
+    for (:attr:`PhasePlaneProfile.switching_points`).
     """
     s = rows.s
     K = len(s) - 1
@@ -470,10 +482,10 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                               intervals=bad, excess=np.ones(len(bad)))
     u_left, u_right = end_accelerations(rows, env, halfplanes)
     law = TimeLaw.from_profile(s, env, u_left, u_right)
-    points = () if not switching_points else _classify(
+    points = () if not switching_points else (
         rows, env, X, fwd_steps[0], bwd_steps[0], poly.ds, corner_nodes, junction_nodes)
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,
-                             controllable=controllable, switching_points=points)
+                             controllable=controllable, switch_inputs=points)
 
 
 def require_holding(rows: ConstraintRows):
