@@ -18,6 +18,7 @@ import functools
 import numpy as np
 
 from tpp_ros.errors import TppError
+from tpp_ros.heap import even_slices
 from tpp_ros.planning.grid import Grid
 
 #: Bernstein basis matrix M_b of Eq. 17: p(u) = [1 u u^2 u^3] M_b R.
@@ -42,8 +43,9 @@ _SOLVE_ITERATIONS = 100
 #: each of at most _RECENT_POSITIONS positions (some 2 MB).
 _RECENT = 4
 _RECENT_POSITIONS = 25_000
-#: Positions per evaluation pass of a Bezier path, so that its (8, n) temporaries stay near
-#: the CPU (as tpp_ros.robot.chain.FRAMES_CHUNK).
+#: Most positions per evaluation pass of a Bezier path: its (8, n) quadrature temporaries
+#: then stay in a core's L2 cache (at 10^4 positions three passes of 3334 took 15 % less
+#: time than one).
 _CHUNK = 16384
 
 
@@ -299,11 +301,14 @@ class BezierPath(Path):
         # nodes (see _hermite_table). Away from a zero of |p_u| one Newton step then reaches
         # rounding.
         m0, k0, m1, k1 = self._hermite[:, j]
-        t3 = t * t * t
+        t2 = t * t
+        t3 = t2 * t
+        rest = 1.0 - t
+        rest2 = rest * rest                     # products: float powers are slower
         rise = t3 * (10.0 - t * (15.0 - 6.0 * t))
         u = ((1.0 - rise) * u0 + rise * u1 + (t - t3 * (6.0 - t * (8.0 - 3.0 * t))) * m0
              - t3 * (4.0 - t * (7.0 - 3.0 * t)) * m1
-             + 0.5 * t * t * (1.0 - t) ** 3 * k0 + 0.5 * t3 * (1.0 - t) ** 2 * k1)
+             + 0.5 * t2 * (rest2 * rest) * k0 + 0.5 * t3 * rest2 * k1)
         # Near a node where |p_u| is small (or zero: coinciding control points) u(s) is not
         # smooth and the Hermite guess is poor: there start from the quadratic model
         # s - s_k = v_k d + |p_uu| d^2 / 2 about the nearer node k (d = |u - u_k|), or from
@@ -376,8 +381,7 @@ class BezierPath(Path):
             result = self._evaluate(s)
         else:                               # chunks whose temporaries stay in the CPU cache
             result = tuple(np.empty((3, len(s))).T for _ in range(3))     # as one pass has it
-            for start in range(0, len(s), _CHUNK):
-                part = slice(start, start + _CHUNK)
+            for part in even_slices(len(s), _CHUNK):
                 for whole, piece in zip(result, self._evaluate(s[part])):
                     whole[part] = piece
         if key is not None:
@@ -416,8 +420,9 @@ class BezierPath(Path):
         # p_ss = (p_uu - (p_uu . p_s) p_s) / |p_u|^2 = (p_u x p_uu) x p_u / |p_u|^4.
         x0, x1, x2 = self._cross[:, :, None]
         n = x0 * (w * w) + x1 * (u * w) + x2 * (u * u)            # p_u x p_uu
+        safe2 = safe * safe
         p_ss = np.array((n[1] * pu[2] - n[2] * pu[1], n[2] * pu[0] - n[0] * pu[2],
-                         n[0] * pu[1] - n[1] * pu[0])) / safe ** 4
+                         n[0] * pu[1] - n[1] * pu[0])) / (safe2 * safe2)
         p_ss[:, tiny] = 0.0
         return p.T, p_s.T, p_ss.T
 

@@ -261,13 +261,17 @@ def cumsum_links(x: np.ndarray, reverse: bool = False) -> np.ndarray:
     """Cumulative sum over the link axis (axis 1) of (3, n, ...) arrays (from the tip: reverse).
 
     A loop over the few links: ``np.cumsum`` along a middle axis is several times slower.
+    Each partial sum is added straight into its slot of the result, with no temporary.
     """
     out = np.empty_like(x)
     order = range(x.shape[1] - 1, -1, -1) if reverse else range(x.shape[1])
-    acc = None
+    previous = None
     for i in order:
-        acc = x[:, i] if acc is None else acc + x[:, i]
-        out[:, i] = acc
+        if previous is None:
+            out[:, i] = x[:, i]
+        else:
+            np.add(out[:, previous], x[:, i], out=out[:, i])
+        previous = i
     return out
 
 
