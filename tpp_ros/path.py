@@ -43,9 +43,8 @@ _SOLVE_ITERATIONS = 100
 #: each of at most _RECENT_POSITIONS positions (some 2 MB).
 _RECENT = 4
 _RECENT_POSITIONS = 25_000
-#: Most positions per evaluation pass of a Bezier path: its (8, n) quadrature temporaries
-#: then stay in a core's L2 cache (at 10^4 positions three passes of 3334 took 15 % less
-#: time than one).
+#: Most positions per evaluation pass of a Bezier path, so that its (8, n) temporaries stay
+#: near the CPU (passes of ~3300 positions timed 15 % faster alone, but not inside a plan).
 _CHUNK = 16384
 
 
