@@ -26,7 +26,6 @@ from tpp_ros.planning.conventional import conventional_profile, ConventionalProf
 from tpp_ros.planning.grid import Grid, MIN_PIECE_INTERVALS
 from tpp_ros.planning.phase_plane import (drive_optimal_profile, PhasePlaneProfile,
                                           time_optimal_profile)
-from tpp_ros.robot.chain import ChainFrames
 from tpp_ros.robot.model import RobotModel
 from tpp_ros.sampling import sample_trajectory, Trajectory
 from tpp_ros.task_path import pose_path_from_poses, PosePath
@@ -425,30 +424,6 @@ class _GridState:
     m: np.ndarray
     b: np.ndarray
     g: np.ndarray
-
-
-#: Nodes per call of the reduced dynamics: its (3, n+1, N) temporaries stay in the cache.
-DYNAMICS_CHUNK = 8192
-
-
-def _chunked_dynamics(robot, samples: JointSamples):
-    """Return m, b, g of Eq. 21 on the samples, DYNAMICS_CHUNK nodes at a time.
-
-    The same numbers as one call (every node is computed on its own); at 100000 nodes the
-    chunks run about twice as fast, their arrays no longer leaving the CPU cache.
-    """
-    n = len(samples.q)
-    if n <= DYNAMICS_CHUNK or robot.kinematics.kind != 'dh':
-        return robot.kinematics.reduced_dynamics(samples.q, samples.dq, samples.ddq,
-                                                 fr=samples.chain)
-    fr = samples.chain
-    parts = []
-    for i in range(0, n, DYNAMICS_CHUNK):
-        part = slice(i, i + DYNAMICS_CHUNK)
-        frames = ChainFrames(R=fr.R[..., part], o=fr.o[..., part], p=fr.p[..., part])
-        parts.append(robot.kinematics.reduced_dynamics(samples.q[part], samples.dq[part],
-                                                       samples.ddq[part], fr=frames))
-    return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
 
 
 def _refine(robot, joint_path, state: _GridState, split: np.ndarray) -> _GridState:
@@ -898,7 +873,9 @@ def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = T
         else:
             joint_path, samples = build(robot, path, grid.s, grid.piece)
         lap('kinematics')
-        m, b, g = _chunked_dynamics(robot, samples)
+        # One call: the reduced dynamics cut a long grid into even chunks themselves.
+        m, b, g = robot.kinematics.reduced_dynamics(samples.q, samples.dq, samples.ddq,
+                                                    fr=samples.chain)
         lap('dynamics')
         return path, grid, joint_path, samples, m, b, g
 
