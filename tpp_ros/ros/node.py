@@ -702,9 +702,11 @@ class PlannerNode(Node):
                     status = self._with_trapezoid(status, request, plan, plan_ms,
                                                   len(msg.points), design, extra)
                 self._publish_status(status)
+                # Logged under the lock, as an ERROR status is: a shutdown that closes the
+                # node right after the answer cannot cut the line off.
+                self.get_logger().info(status.message)
         if not first:
             return False, SHUTDOWN_REPLY
-        self.get_logger().info(status.message)
         return True, f'cycle time {plan.cycle_time:.6f} s ({len(msg.points)} trajectory points)'
 
     def _with_trapezoid(self, status, request: _Request, plan, plan_ms: float, points: int,
