@@ -41,15 +41,3 @@ def keep_freed_memory() -> bool:
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
     return bool(mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD)
                 and mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD))
-
-
-def even_slices(count: int, largest: int) -> list:
-    """Slices of nearly equal lengths, at most ``largest``, covering range(count) in order.
-
-    For the passes that work ``largest`` nodes at a time so that their temporaries stay in
-    a core's cache: cut at ``largest`` the last chunk may be a short one, which pays a
-    whole pass's fixed cost for a few nodes; equal chunks share it.
-    """
-    pieces = max(-(-count // largest), 1)
-    bounds = [count * k // pieces for k in range(pieces + 1)]
-    return [slice(start, stop) for start, stop in zip(bounds[:-1], bounds[1:])]

@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tpp_ros.chunks import even_slices
 from tpp_ros.errors import ErrorKind, TppError
 from tpp_ros.path import Path
 from tpp_ros.planning.grid import Refinement
@@ -117,8 +118,8 @@ CHUNK = 16384
 
 
 def _chunks(count: int):
-    """Return slices of at most CHUNK of ``count`` nodes, in order."""
-    return [slice(start, start + CHUNK) for start in range(0, max(count, 1), CHUNK)]
+    """Return slices of at most CHUNK of ``count`` nodes, in order (one for none)."""
+    return even_slices(count, CHUNK)
 
 
 def _node_count(fr) -> int:

@@ -17,8 +17,8 @@ import functools
 
 import numpy as np
 
+from tpp_ros.chunks import even_slices
 from tpp_ros.errors import TppError
-from tpp_ros.heap import even_slices
 from tpp_ros.planning.grid import Grid
 
 #: Bernstein basis matrix M_b of Eq. 17: p(u) = [1 u u^2 u^3] M_b R.

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tpp_ros.chunks import even_slices
 from tpp_ros.robot.model import RobotModel
 
 
@@ -67,8 +68,7 @@ def chain_frames(robot: RobotModel, q: np.ndarray) -> ChainFrames:
     R = np.empty((3, 3, n + 1, N))
     o = np.empty((3, n + 1, N))
     p = np.empty((3, N))
-    for start in range(0, N, FRAMES_CHUNK):
-        part = slice(start, start + FRAMES_CHUNK)
+    for part in even_slices(N, FRAMES_CHUNK):
         _fill_frames(robot, q[part].T, R[..., part], o[..., part], p[:, part])
     return ChainFrames(R=R, o=o, p=p)
 

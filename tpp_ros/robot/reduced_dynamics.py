@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tpp_ros.heap import even_slices
+from tpp_ros.chunks import even_slices
 from tpp_ros.robot.chain import chain_frames, ChainFrames, cross3, cumsum_links, link_centres, \
     link_inertia_times
 from tpp_ros.robot.model import RobotModel
