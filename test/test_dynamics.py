@@ -430,7 +430,7 @@ def test_the_bias_from_a_jacobian_at_hand_is_the_same(robot, states):
 
 @pytest.mark.parametrize('gravity', [True, False])
 def test_the_sampling_inverse_dynamics_agrees_with_lagrange_euler(robot, states, gravity):
-    """inverse_dynamics3 (its own one-set pass on all-revolute chains) against Eq. 15-16."""
+    """inverse_dynamics3 (the sampled torques) against Eq. 15-16."""
     q, qd, qdd = states
     np.testing.assert_allclose(inverse_dynamics3(robot, chain_frames(robot, q), qd, qdd,
                                                  gravity=gravity),

@@ -270,17 +270,6 @@ def _exp_factor(w):
 # Jets below are stored component first: a quaternion jet is (4, 3, ...), axis 1 the order of
 # the derivative (value, d/du, d2/du2); a vector jet (3, 3, ...); a scalar jet (3, ...).
 
-def _jet_mul(a, b):
-    """Leibniz's rule for quaternion jets a, b (4, 3, ...), in three broadcast products.
-
-    ``(a0 b0, a1 b0, a2 b0)``, ``(a0 b1, a1 b1)`` and ``a0 b2`` on views (with L(a) formed
-    once for all three on small jets, see :data:`_LEFT_MAX`).
-    """
-    if a.size <= _LEFT_MAX:
-        return _leibniz(_left_times(_left(a)), b)
-    return _leibniz(_component_times(a), b)
-
-
 def _left_times(left):
     """Return times(orders, x) = a[:, orders] x for L(a) (4, 4, 3, ...) of a jet a."""
     def times(orders, x):

@@ -338,38 +338,7 @@ def newton_euler3(robot: RobotModel, fr: ChainFrames, links: LinkInertia, qd, qd
 
 def inverse_dynamics3(robot: RobotModel, fr: ChainFrames, qd: np.ndarray, qdd: np.ndarray,
                       gravity: bool = True) -> np.ndarray:
-    """Joint torques (N, n) for states (q of ``fr``, qd, qdd of shape (N, n)).
-
-    An all-revolute chain takes :func:`newton_euler3`'s recursion for its one motion set in
-    fewer passes (the sampled trajectory's torques: numpy calls, not nodes, are their cost):
-    the lever arms r_i = o_(i+1) - o_i and c_i - o_(i+1) stacked so that alpha x (.) and
-    omega x (omega x (.)) take both at once, the inertias applied in the link frames
-    (:func:`link_inertia_times`, on alpha and omega together), and the moment about axis i
-    as z_i . M_i - f_i . (z_i x o_i) (see tpp_ros.robot.reduced_dynamics).
-    """
-    base = -robot.gravity if gravity else np.zeros(3)
-    qdT, qddT = np.ascontiguousarray(qd.T), np.ascontiguousarray(qdd.T)       # (n, N)
-    if not robot.revolute.all():
-        return newton_euler3(robot, fr, link_inertia(robot, fr), qdT[:, None], qddT[:, None],
-                             base[:, None, None])[:, 0].T
-    n = robot.dof
-    z, origin = fr.z[:, :n], fr.o[:, :n]
-    com, lever = link_centres(robot, fr)
-    spin = qdT * z                                            # q_dot_i z_i
-    omega = cumsum_links(spin)                                # of link i
-    alpha = cumsum_links(qddT * z + cross3(omega - spin, spin))
-    arms = np.stack((fr.o[:, 1:] - origin, lever), axis=1)    # (3, 2, n, N)
-    turning = omega[:, None]
-    accel = cross3(alpha[:, None], arms) + cross3(turning, cross3(turning, arms))
-    # The centres of mass: the origin o_(i+1)'s acceleration (the base's fictitious one,
-    # minus gravity, plus the steps along r_j, j <= i), then the lever's.
-    acc_c = cumsum_links(accel[:, 0]) + accel[:, 1] + base[:, None, None]
-    inertia = link_inertia_times(robot, fr, np.stack((alpha, omega), axis=2))
-    moment_c = inertia[:, :, 0] + cross3(omega, inertia[:, :, 1])  # I alpha + omega x I omega
-    force = robot.mass[:, None] * acc_c
-    f = cumsum_links(force, reverse=True)
-    moment = cumsum_links(cross3(com, force) + moment_c, reverse=True)
-    axis_x_origin = cross3(z, origin)
-    tau = (z[0] * moment[0] + z[1] * moment[1] + z[2] * moment[2]
-           - (f[0] * axis_x_origin[0] + f[1] * axis_x_origin[1] + f[2] * axis_x_origin[2]))
-    return (tau + robot.actuator_inertia[:, None] * qddT).T
+    """Joint torques (N, n) for states (q of ``fr``, qd, qdd of shape (N, n))."""
+    base = (-robot.gravity if gravity else np.zeros(3))[:, None, None]
+    tau = newton_euler3(robot, fr, link_inertia(robot, fr), qd.T[:, None], qdd.T[:, None], base)
+    return tau[:, 0].T

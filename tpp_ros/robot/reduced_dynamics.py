@@ -99,7 +99,7 @@ def _single_pass(robot: RobotModel, fr: ChainFrames, dq: np.ndarray, ddq: np.nda
     arm = cross3(alpha, lever[:, :, None])                    # set 0: omega_i x (c_i - o_i+1)
     acc_c = cumsum_links(step) + arm                         # of the centres of mass
     acc_c[:, :, 1] += cross3(omega, arm[:, :, 0])
-    moment_c = link_inertia_times(robot, fr, alpha)               # set 0: I_i omega_i
+    moment_c = link_inertia_times(robot, fr, alpha)          # set 0: I_i omega_i
     moment_c[:, :, 1] += cross3(omega, moment_c[:, :, 0])     # omega x I omega
     # Back from the tip: f_i = sum_{l>=i} F_l, the moment about o_i is
     # sum_{l>=i} (c_l x F_l + N_l) - o_i x f_i, and z_i . (o_i x f_i) = f_i . (z_i x o_i).
