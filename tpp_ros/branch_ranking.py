@@ -257,16 +257,25 @@ def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:
     s = np.maximum.accumulate(s)     # b L + L and (b + 1) L may differ in the last bit
     base = per_node * np.arange(count)[:, None]
     ends = (base + np.array([0, per_node - 1])).reshape(-1)
-    stops = np.concatenate([ends, (base + grid.stop_nodes).reshape(-1)]).astype(int)
+    inner_stops = (base + grid.stop_nodes).reshape(-1).astype(int)
+    stops = np.concatenate([ends, inner_stops])
     junctions = np.concatenate([ends, (base + grid.junction_nodes).reshape(-1)]).astype(int)
+    # At rest at the segments' ends as at a plan's own ends (x = 0 there, no cap), and at
+    # the stops inside them as a plan's rows have it.
     x_cap = rows.x_cap[nodes].copy()
-    x_cap[stops] = 0.0
+    x_cap[inner_stops] = 0.0
     stacked = replace(rows, s=s, c=rows.c[nodes], b=rows.b[nodes], g=rows.g[nodes],
                       x_cap=x_cap)
+    # Each segment's own steps (the differences of the shifted s would round): its time and
+    # row error are then those of its branch planned alone, to the bit.
+    steps = np.tile(np.append(grid.s[1:] - grid.s[:-1], 0.0), count)[:-1]
     profile = time_optimal_profile(stacked, corner_nodes=stops, junction_nodes=junctions,
-                                   check_holding=False, switching_points=False)
+                                   check_holding=False, switching_points=False, steps=steps,
+                                   rest_nodes=ends)
     # Interval j of segment k is stacked interval k per_node + j; the last of each block
-    # is the zero-length join to the next segment.
+    # is the zero-length join to the next segment. A segment's time is summed in order, as
+    # the time law's t is.
     dt = np.append(profile.time_law.dt, 0.0).reshape(count, per_node)[:, :-1]
-    error = np.append(interval_error(stacked, profile), 0.0).reshape(count, per_node)[:, :-1]
-    return list(zip(dt.sum(axis=1).tolist(), error.max(axis=1).tolist()))
+    error = np.append(interval_error(stacked, profile, steps),
+                      0.0).reshape(count, per_node)[:, :-1]
+    return list(zip(dt.cumsum(axis=1)[:, -1].tolist(), error.max(axis=1).tolist()))

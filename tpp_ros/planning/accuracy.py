@@ -20,9 +20,11 @@ from tpp_ros.planning.constraints import ConstraintRows
 from tpp_ros.planning.phase_plane import CHUNK, PhasePlaneProfile
 
 
-def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """|f''| at the nodes (R, K+1) by divided differences; 0 next to zero-length intervals."""
-    h = s[1:] - s[:-1]
+def _second_derivative(f: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """|f''| at the nodes (R, K+1) by divided differences; 0 next to zero-length intervals.
+
+    ``h`` are the interval lengths (K,).
+    """
     out = np.zeros_like(f)
     ok = (h[:-1] > 0.0) & (h[1:] > 0.0)
     hl, hr = np.where(ok, h[:-1], 1.0), np.where(ok, h[1:], 1.0)
@@ -31,25 +33,31 @@ def _second_derivative(f: np.ndarray, s: np.ndarray) -> np.ndarray:
     return out
 
 
-def interval_error(rows: ConstraintRows, profile: PhasePlaneProfile) -> np.ndarray:
-    """Estimated largest deviation of any row between the nodes of each interval, (K,)."""
+def interval_error(rows: ConstraintRows, profile: PhasePlaneProfile,
+                   steps: np.ndarray | None = None) -> np.ndarray:
+    """Estimated largest deviation of any row between the nodes of each interval, (K,).
+
+    ``steps``: the interval lengths (K,), if not the differences of ``rows.s`` (see
+    :func:`~tpp_ros.planning.phase_plane.time_optimal_profile`).
+    """
     K = len(rows.s) - 1
+    steps = rows.s[1:] - rows.s[:-1] if steps is None else steps
     out = np.empty(K)
     for start in range(0, K, CHUNK):
         part = slice(start, min(start + CHUNK, K))
-        out[part] = _interval_error(rows, profile, part)
+        out[part] = _interval_error(rows, profile, part, steps)
     return out
 
 
-def _interval_error(rows: ConstraintRows, profile: PhasePlaneProfile, part: slice):
+def _interval_error(rows: ConstraintRows, profile: PhasePlaneProfile, part: slice,
+                    steps: np.ndarray):
     """:func:`interval_error` of the intervals ``part`` (a slice, step 1)."""
     # Their nodes, and one more on either side for the second differences (f'' at the
     # block's own ends is 0, as at the ends of the path).
     first, last = max(part.start - 1, 0), min(part.stop + 2, len(rows.s))
     nodes = slice(first, last)
     inner = slice(part.start - first, part.stop - first + 1)    # part's nodes in the block
-    s = rows.s[part.start:part.stop + 1]
-    h = s[1:] - s[:-1]
+    h = steps[part]
     law = profile.time_law
     x = profile.x[part.start:part.stop + 1]
     u_left, u_right = law.u_left[part], law.u_right[part]
@@ -61,7 +69,7 @@ def _interval_error(rows: ConstraintRows, profile: PhasePlaneProfile, part: slic
     block = np.empty((3 * R, last - first))
     for k, f in enumerate((rows.c, rows.b, rows.g)):
         block[k * R:(k + 1) * R] = f[nodes].T
-    f2 = _second_derivative(block, rows.s[nodes])[:, inner]
+    f2 = _second_derivative(block, steps[first:last - 1])[:, inner]
     curvature = np.maximum(f2[:, :-1], f2[:, 1:])
     c2, b2, g2 = curvature[:R], curvature[R:2 * R], curvature[2 * R:]
     interp = (c2 * u_abs + b2 * x_max + g2) * (h * h / 8.0)

@@ -426,18 +426,24 @@ def _interval_violation(poly, x, fwd_steps, bwd_steps):
 def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: float = 0.0,
                          corner_nodes=(), junction_nodes=(),
                          check_holding: bool = True,
-                         switching_points: bool = True) -> PhasePlaneProfile:
+                         switching_points: bool = True, steps=None,
+                         rest_nodes=()) -> PhasePlaneProfile:
     """Compute the time-optimal s_dot(s) for the constraint rows (Section 6).
 
     ``check_holding=False`` leaves the holding check to the caller (the drive rows hold the
     arm at rest with static friction, see :func:`drive_optimal_profile`);
     ``switching_points=False`` leaves the profile's switching points unnamed (an empty
     tuple: the branch ranking needs only the times); else they are named when first asked
-    for (:attr:`PhasePlaneProfile.switching_points`).
+    for (:attr:`PhasePlaneProfile.switching_points`). ``steps``: the interval lengths (K,),
+    if not the differences of ``rows.s`` (the branch ranking's grids laid end to end: each
+    one's own steps, to the bit, where the differences of the shifted s would round);
+    ``rest_nodes``: nodes inside the grid where the arm is at rest as at a start or end
+    from rest (there, their grids' ends): x = 0 there, and only there (a zero velocity cap
+    would also lower the grid-consistent curve next to them).
     """
     s = rows.s
     K = len(s) - 1
-    ds = s[1:] - s[:-1]
+    ds = s[1:] - s[:-1] if steps is None else steps
     if K < 1 or (ds < 0.0).any() or s[-1] <= s[0]:
         raise TppError(ErrorKind.INVALID_INPUT, 'the grid needs at least 2 nodes, in '
                        'increasing order')
@@ -454,6 +460,7 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                            s=s[k])
     X[0] = min(X[0], x_start)
     X[-1] = min(X[-1], x_end)
+    X[np.asarray(rest_nodes, dtype=int)] = 0.0
     # Backward integration with maximum deceleration from the end (on reversed arrays); where
     # it would cross the maximum-velocity curve it follows the curve and leaves it again at
     # the next switching point (tangent, discontinuity or zero-inertia point) it reaches.
@@ -480,8 +487,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
         bad = np.flatnonzero(stuck)
         raise NoProfileOnGrid('the arm cannot move off this point within its limits', s=s,
                               intervals=bad, excess=np.ones(len(bad)))
-    u_left, u_right = end_accelerations(rows, env, halfplanes)
-    law = TimeLaw.from_profile(s, env, u_left, u_right)
+    u_left, u_right = end_accelerations(rows, env, halfplanes, ds)
+    law = TimeLaw.from_profile(s, env, u_left, u_right, ds)
     points = () if not switching_points else (
         rows, env, X, fwd_steps[0], bwd_steps[0], poly.ds, corner_nodes, junction_nodes)
     return PhasePlaneProfile(s=s, x=env, time_law=law, mvc=mvc, mvc_grid=X,

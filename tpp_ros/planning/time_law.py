@@ -61,14 +61,15 @@ def acceleration_bounds(rows: ConstraintRows, x: np.ndarray, halfplanes=None):
     return -lower.min(axis=0), upper.min(axis=0)
 
 
-def end_accelerations(rows: ConstraintRows, x: np.ndarray, halfplanes=None):
+def end_accelerations(rows: ConstraintRows, x: np.ndarray, halfplanes=None, ds=None):
     """Split each interval's x_k+1 - x_k = ds (u^L + u^R) into admissible end accelerations.
 
     u^L must lie in node k's range and u^R in node k+1's. On a bang-bang arc the split is
     forced (both ends saturated); elsewhere the one closest to constant acceleration is used.
-    ``halfplanes`` are the rows' :func:`node_halfplanes`, if already at hand.
+    ``halfplanes`` are the rows' :func:`node_halfplanes`, if already at hand; ``ds`` the
+    interval lengths (K,), if not the differences of ``rows.s``.
     """
-    ds = rows.s[1:] - rows.s[:-1]
+    ds = rows.s[1:] - rows.s[:-1] if ds is None else ds
     D, A = acceleration_bounds(rows, x, halfplanes)
     moving = ds > 0.0
     total = _per_length(x[1:] - x[:-1], ds, moving)
@@ -127,9 +128,12 @@ class TimeLaw:
     t: np.ndarray
 
     @classmethod
-    def from_profile(cls, s, x, u_left, u_right):
-        """Integrate the interval times of the profile (Eq. 26)."""
-        ds = s[1:] - s[:-1]
+    def from_profile(cls, s, x, u_left, u_right, ds=None):
+        """Integrate the interval times of the profile (Eq. 26).
+
+        ``ds``: the interval lengths (K,), if not the differences of ``s``.
+        """
+        ds = s[1:] - s[:-1] if ds is None else ds
         gamma = _per_length(u_right - u_left, ds, ds > 0.0)
         dt = np.empty(len(ds))
         for start in range(0, len(ds), TIME_CHUNK):    # (n, 8) temporaries stay in the cache

@@ -63,21 +63,31 @@ class Puma3rGeometry:
         self._azimuth = np.arctan2(p[:, 1], p[:, 0])
         self._y = -p[:, 2]
         self._cos_psi, self._sin_psi = cos_sin(self._psi_abs)
-        self._robot, self._a2, self._d3, self._rho = robot, a2, d3, rho
+        self._robot, self._d3, self._rho = robot, d3, rho
+        self._elbow_x = a2 + rho * self._cos_psi        # the 2R arm's reach along link a2
         self._phi = np.arctan2(d4, a3)
 
     def branch(self, name: str) -> IkSolution:
         """Return the branch ``name`` of PUMA_BRANCHES (q wrapped to [-pi, pi))."""
         shoulder, elbow = PUMA_BRANCHES[name]
+        return IkSolution(q=self._joint_angles(shoulder, elbow), reachable=self.reachable)
+
+    def branches(self, names) -> np.ndarray:
+        """Return q (B, N, 3) of the branches ``names``, in one pass for all of them.
+
+        Each is :meth:`branch`'s q, to the bit.
+        """
+        signs = np.array([PUMA_BRANCHES[name] for name in names])
+        return self._joint_angles(signs[:, :1], signs[:, 1:])
+
+    def _joint_angles(self, shoulder, elbow) -> np.ndarray:
+        """Return q (..., N, 3) for the shoulder and elbow signs (scalars, or (B, 1) each)."""
         x2 = shoulder * self._x2_abs
         q1 = self._azimuth - np.arctan2(self._d3, x2)
-        psi = elbow * self._psi_abs
         q2 = np.arctan2(self._y, x2) - np.arctan2(self._rho * elbow * self._sin_psi,
-                                                  self._a2 + self._rho * self._cos_psi)
-        q3 = psi + self._phi
-        q = np.stack((q1, q2, q3), axis=1) - self._robot.theta
-        q = wrap(q)                                     # to [-pi, pi)
-        return IkSolution(q=q, reachable=self.reachable)
+                                                  self._elbow_x)
+        q3 = elbow * self._psi_abs + self._phi
+        return wrap(np.stack((q1, q2, q3), axis=-1) - self._robot.theta)   # to [-pi, pi)
 
 
 def numeric_ik(robot: RobotModel, points: np.ndarray, q0: np.ndarray,

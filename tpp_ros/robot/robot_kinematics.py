@@ -38,8 +38,7 @@ from tpp_ros.errors import ErrorKind, TppError
 from tpp_ros.robot import pose_ik
 from tpp_ros.robot.chain import chain_frames, det3, end_point_bias, end_point_jacobian, \
     inverse3, inverse_dynamics3, matvec3
-from tpp_ros.robot.inverse_kinematics import numeric_ik, puma3r_branches, Puma3rGeometry, \
-    PUMA_BRANCHES
+from tpp_ros.robot.inverse_kinematics import numeric_ik, Puma3rGeometry, PUMA_BRANCHES
 from tpp_ros.robot.kinematics import wrap
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 from tpp_ros.robot.serial_dynamics import _base_acc, serial_frames, serial_newton_euler, \
@@ -166,26 +165,30 @@ class DHKinematics:
         return inverse_dynamics3(self.robot, fr, qd, qdd)
 
     def candidates(self, task, s, branch='auto', q_start=None):
-        """[(name, q (N, n))] per branch to try, in order of preference (lazily solved)."""
+        """[(name, q (N, n))] per branch to try, in order of preference."""
         robot, p = self.robot, task.p
         if robot.ik_solver == 'puma3r':
             if branch != 'auto' and branch not in PUMA_BRANCHES:
                 raise TppError(ErrorKind.INVALID_INPUT, f'unknown IK branch {branch!r}; '
                                f'choose auto or one of {list(PUMA_BRANCHES)}')
-            names = list(PUMA_BRANCHES) if branch == 'auto' else [branch]
-            if len(names) > 1:
-                # Shortest joint-space travel first, decided on a subsample of the grid.
-                # Travels equal to 1e-9 rad (mirror branches) keep the order of
-                # PUMA_BRANCHES, so that rounding in the path cannot swap them.
-                coarse = puma3r_branches(robot, p[coarse_nodes(len(p))])
-                names = sorted(names, key=lambda name: round(travel(coarse[name].q), 9))
             geometry = Puma3rGeometry(robot, p)
             unreachable = ~geometry.reachable
             if unreachable.any():
                 k = int(np.argmax(unreachable))
                 raise TppError(ErrorKind.UNREACHABLE, f'path point {p[k].round(4).tolist()} '
                                'is outside the workspace of the arm', s=s[k])
-            return _LazyBranches(geometry, names)
+            if branch != 'auto':
+                return [(branch, geometry.branch(branch).q)]
+            # All branches in one pass; the shortest joint-space travel first, decided on a
+            # subsample of the grid (each branch's travel(), to the bit). Travels equal to
+            # 1e-9 rad (mirror branches) keep the order of PUMA_BRANCHES, so that rounding
+            # in the path cannot swap them.
+            names = list(PUMA_BRANCHES)
+            q = geometry.branches(names)
+            coarse = q[:, coarse_nodes(len(p))]
+            travels = np.abs(wrap(np.diff(coarse, axis=1))).reshape(len(names), -1).sum(axis=1)
+            order = sorted(range(len(names)), key=lambda k: round(float(travels[k]), 9))
+            return [(names[k], q[k]) for k in order]
         if branch not in ('auto', 'numeric'):
             raise TppError(ErrorKind.INVALID_INPUT, f'unknown IK branch {branch!r}; choose '
                            'auto or numeric')
@@ -209,20 +212,6 @@ class DHKinematics:
             q = Puma3rGeometry(self.robot, task.p).branch(name).q
             return q + 2.0 * np.pi * np.round((q_near - q) / (2.0 * np.pi))
         return numeric_ik(self.robot, task.p, q_near).q
-
-
-class _LazyBranches:
-    """The branches in order of preference; each one's IK is solved only when it is tried.
-
-    What they share (:class:`Puma3rGeometry`) is computed once for all of them.
-    """
-
-    def __init__(self, geometry, names):
-        self._geometry, self._names = geometry, names
-
-    def __iter__(self):
-        for name in self._names:
-            yield name, self._geometry.branch(name).q
 
 
 def _numeric_path_ik(robot, p, seed, s):
