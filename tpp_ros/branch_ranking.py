@@ -204,19 +204,19 @@ def rank_stacked(robot, grid: Grid, samples: dict) -> StackedRanking:
     grid's nodes. Speed-independent limits only (the drive rows are planned alone).
     """
     names = list(samples)
+    count, per_node = len(names), len(grid.s)
     q, dq, ddq, frames = stacked_samples([samples[name] for name in names])
     m, b, g = robot.kinematics.reduced_dynamics(q, dq, ddq, fr=frames)
-    per_node = len(grid.s)
-    segment = np.repeat(np.arange(len(names)), per_node)
-    rows = build_constraints(np.tile(grid.s, len(names)), m, b, g, robot.torque_min,
+    # The stops inside each segment capped as a plan's rows have them (its ends: _solve).
+    stops = (per_node * np.arange(count)[:, None] + grid.stop_nodes).reshape(-1)
+    rows = build_constraints(np.tile(grid.s, count), m, b, g, robot.torque_min,
                              robot.torque_max, robot.joint_names, dq=dq, ddq=ddq,
                              velocity_max=robot.velocity_max,
-                             acceleration_max=robot.acceleration_max)
+                             acceleration_max=robot.acceleration_max, stop_nodes=stops)
     # Where the arm cannot be held at rest the branch is refused on every grid, with the
     # phase plane's own HoldingError (worded on the branch's rows alone).
-    excess = np.maximum(rows.g - rows.hi, rows.lo - rows.g).max(axis=1)
-    held = np.ones(len(names), dtype=bool)
-    held[segment[excess > 0.0]] = False
+    excess = np.maximum(rows.g - rows.hi, rows.lo - rows.g)
+    held = ~(excess.reshape(count, -1) > 0.0).any(axis=1)
     refused = {}
     for k in np.flatnonzero(~held):
         nodes = slice(k * per_node, (k + 1) * per_node)
@@ -251,27 +251,22 @@ def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:
     """Plan the segments ``keep`` of the stacked rows laid end to end; (time, error) each."""
     per_node = len(grid.s)
     count = len(keep)
-    nodes = (np.asarray(keep)[:, None] * per_node + np.arange(per_node)).reshape(-1)
+    if count * per_node == len(rows.s):              # all of them
+        stacked = rows
+    else:
+        nodes = (np.asarray(keep)[:, None] * per_node + np.arange(per_node)).reshape(-1)
+        stacked = replace(rows, c=rows.c[nodes], b=rows.b[nodes], g=rows.g[nodes],
+                          x_cap=rows.x_cap[nodes])
     length = grid.s[-1] - grid.s[0]
     s = (grid.s[None, :] + length * np.arange(count)[:, None]).reshape(-1)
-    s = np.maximum.accumulate(s)     # b L + L and (b + 1) L may differ in the last bit
-    base = per_node * np.arange(count)[:, None]
-    ends = (base + np.array([0, per_node - 1])).reshape(-1)
-    inner_stops = (base + grid.stop_nodes).reshape(-1).astype(int)
-    stops = np.concatenate([ends, inner_stops])
-    junctions = np.concatenate([ends, (base + grid.junction_nodes).reshape(-1)]).astype(int)
-    # At rest at the segments' ends as at a plan's own ends (x = 0 there, no cap), and at
-    # the stops inside them as a plan's rows have it.
-    x_cap = rows.x_cap[nodes].copy()
-    x_cap[inner_stops] = 0.0
-    stacked = replace(rows, s=s, c=rows.c[nodes], b=rows.b[nodes], g=rows.g[nodes],
-                      x_cap=x_cap)
-    # Each segment's own steps (the differences of the shifted s would round): its time and
-    # row error are then those of its branch planned alone, to the bit.
+    stacked = replace(stacked, s=np.maximum.accumulate(s))   # b L + L, (b + 1) L: last bit
+    # Each segment's own steps (the differences of the shifted s would round), and at rest
+    # at its ends as a plan is at its own: its time and row error are then those of its
+    # branch planned alone, to the bit.
     steps = np.tile(np.append(grid.s[1:] - grid.s[:-1], 0.0), count)[:-1]
-    profile = time_optimal_profile(stacked, corner_nodes=stops, junction_nodes=junctions,
-                                   check_holding=False, switching_points=False, steps=steps,
-                                   rest_nodes=ends)
+    ends = (per_node * np.arange(count)[:, None] + np.array([0, per_node - 1])).reshape(-1)
+    profile = time_optimal_profile(stacked, check_holding=False, switching_points=False,
+                                   steps=steps, rest_nodes=ends)
     # Interval j of segment k is stacked interval k per_node + j; the last of each block
     # is the zero-length join to the next segment. A segment's time is summed in order, as
     # the time law's t is.
