@@ -253,8 +253,12 @@ def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:
     count = len(keep)
     nodes = (np.asarray(keep)[:, None] * per_node + np.arange(per_node)).reshape(-1)
     length = grid.s[-1] - grid.s[0]
-    s = (grid.s[None, :] + length * np.arange(count)[:, None]).reshape(-1)
-    s = np.maximum.accumulate(s)     # b L + L and (b + 1) L may differ in the last bit
+    s = grid.s[None, :] + length * np.arange(count)[:, None]
+    # Each segment starts exactly where the one before ends: b L + L and (b + 1) L may differ
+    # in the last bit either way, and a join of positive length with x = 0 at both of its
+    # ends is a point the arm cannot move off.
+    s[1:, 0] = s[:-1, -1]
+    s = s.reshape(-1)
     base = per_node * np.arange(count)[:, None]
     ends = (base + np.array([0, per_node - 1])).reshape(-1)
     stops = np.concatenate([ends, (base + grid.stop_nodes).reshape(-1)]).astype(int)

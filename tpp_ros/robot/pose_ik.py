@@ -38,7 +38,7 @@ import numpy as np
 
 from tpp_ros.errors import TppError
 from tpp_ros.orientation import quaternion_to_matrix
-from tpp_ros.robot.chain import inverse3
+from tpp_ros.robot.chain import cos_sin, inverse3
 from tpp_ros.robot.serial_chain import SerialChain
 from tpp_ros.robot.serial_dynamics import serial_frames, tool_jacobian, tool_pose
 
@@ -574,7 +574,9 @@ def _ur(geo, RH, pH, signs):
     and the margin (k, N). Joint 1 from the plane of the parallel axes
     2-4 through the wrist point (a cosine equation), joint 5 from the tool z axis, joint 6 and
     the sum of joints 2-4 from the remaining rotation (subproblem 1), joint 3 from the
-    distance of axes 2 and 4 (subproblem 3) and joint 2 from the elbow position.
+    distance of axes 2 and 4 (subproblem 3) and joint 2 from the elbow position. The
+    cosines and sines of the joints found come from ``cos_sin`` (SIMD tan: 2x np.cos and
+    np.sin on a few hundred angles and more).
     """
     k = _ur_constants(geo)
     a1, a2, a3, _, a5, a6 = k.axes
@@ -585,14 +587,14 @@ def _ur(geo, RH, pH, signs):
     v_w1 = _dot3(v, a1.column[:, 0])
     q1, m1 = _cosine_equation(_dot3(v, n[:, 0]) - k.w1_w2 * v_w1, _dot3(v, k.w1_x_w2),
                               k.c_w2 - k.w1_w2 * v_w1, shoulder)       # (k, N)
-    c1, s1 = np.cos(q1), np.sin(q1)
+    c1, s1 = cos_sin(q1)
     R1n = a1.turn(c1, s1, n)                                           # R1 w2
     L = _dot3(R1n, _times(RH, a6.column[:, 0])[:, None])
     q5, m5 = _cosine_equation(k.A5, k.B5, L - k.w5_w2 * k.w5_w6, wrist)
-    c5, s5 = np.cos(q5), np.sin(q5)
+    c5, s5 = cos_sin(q5)
     # M = R1^T RH = R234 R5 R6: joint 6 takes M^T w2 to R5^T w2 about axis 6.
     q6 = a6.angle(_times_transposed(RH[:, :, None], R1n), a5.turn(c5, -s5, n))
-    c6, s6 = np.cos(q6), np.sin(q6)
+    c6, s6 = cos_sin(q6)
 
     def R234(x):
         """M R6^T R5^T x: the rotation about w2 by the sum of joints 2-4, applied to x."""
@@ -605,7 +607,7 @@ def _ur(geo, RH, pH, signs):
     cos3 = (k.nu2_nv2_dz2 - _dot3(gap, gap)) / k.two_nu_nv
     q3 = k.t0 + elbow * np.arccos(np.clip(cos3, -1.0, 1.0))
     m3 = 1.0 - np.abs(cos3)
-    p4 = k.r[2] + a3.turn(np.cos(q3), np.sin(q3), k.elbow_arm)
+    p4 = k.r[2] + a3.turn(*cos_sin(q3), k.elbow_arm)
     q2 = a2.angle(p4 - k.r[1], gap)
     q4 = k.sgn[3] * (theta - k.sgn[1] * q2 - k.sgn[2] * q3)
     return np.array([q1, q2, q3, q4, q5, q6]), np.minimum(np.minimum(m1, m5), m3)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpp_ros.robot.chain import cross3, cumsum_links
+from tpp_ros.robot.chain import cos_sin, cross3, cumsum_links
 from tpp_ros.robot.serial_chain import SerialChain
 
 
@@ -125,6 +125,9 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
     n, N = qT.shape
     R = np.empty((3, 3, n, N))
     p = np.empty((3, n, N))
+    # Every joint's cosine and sine in one pass (numpy's float64 tan is SIMD, cos and sin
+    # are not: see cos_sin); a prismatic joint's are not used.
+    cos, sin = cos_sin(qT)
     for j in range(n):
         C, t = k.C[j], k.t[j]
         if j == 0:
@@ -137,7 +140,7 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
             G = np.einsum('icN,cb->ibN', F, C) if k.turned[j] else F
             base = p[:, j - 1] + np.einsum('icN,c->iN', F, t) if k.offset[j] else p[:, j - 1]
         if chain.revolute[j]:
-            c, s = np.cos(qT[j]), np.sin(qT[j])
+            c, s = cos[j], sin[j]
             R[:, 0, j] = G[:, 0] * c + G[:, 1] * s
             R[:, 1, j] = G[:, 1] * c - G[:, 0] * s
             R[:, 2, j] = G[:, 2]
