@@ -293,10 +293,21 @@ def _leibniz(times, b):
     return out
 
 
-def _jet_scale(h, v):
-    """Leibniz's rule for a scalar jet h (3, ...) times a vector jet v (n, 3, ...)."""
-    return np.stack([h[0] * v[:, 0], h[1] * v[:, 0] + h[0] * v[:, 1],
-                     h[2] * v[:, 0] + 2.0 * h[1] * v[:, 1] + h[0] * v[:, 2]], axis=1)
+def _jet_scale(h, v, out=None):
+    """Leibniz's rule for a scalar jet h (3 arrays (...)) times a vector jet v (n, 3, ...).
+
+    Written order by order into ``out`` (n, 3, ...), a new array by default: on a few
+    nodes np.stack's own cost is that of the products.
+    """
+    if out is None:
+        out = np.empty(v.shape)
+    np.multiply(h[0], v[:, 0], out=out[:, 0])
+    np.multiply(h[1], v[:, 0], out=out[:, 1])
+    out[:, 1] += h[0] * v[:, 1]
+    np.multiply(h[2], v[:, 0], out=out[:, 2])
+    out[:, 2] += 2.0 * h[1] * v[:, 1]
+    out[:, 2] += h[0] * v[:, 2]
+    return out
 
 
 def _jet_log(r):
@@ -307,19 +318,22 @@ def _jet_log(r):
                        'construction turns by 2 pi: its axis is undefined; move the control '
                        'orientations closer together')
     k0, k_c, k_cc = _log_factor(np.minimum(c[0], 1.0))
-    return _jet_scale(np.stack([k0, k_c * c[1], k_cc * c[1] * c[1] + k_c * c[2]]), r[:3])
+    return _jet_scale((k0, k_c * c[1], k_cc * c[1] * c[1] + k_c * c[2]), r[:3])
 
 
 def _jet_exp(v):
     """Jet of exp v (unit quaternions (4, 3, ...)) for a jet v of pure quaternions (3, 3, ...)."""
-    w0 = np.sum(v[:, 0] * v[:, 0], axis=0)
-    w1 = 2.0 * np.sum(v[:, 0] * v[:, 1], axis=0)
-    w2 = 2.0 * np.sum(v[:, 1] * v[:, 1] + v[:, 0] * v[:, 2], axis=0)
+    w0 = (v[:, 0] * v[:, 0]).sum(axis=0)
+    w1 = 2.0 * (v[:, 0] * v[:, 1]).sum(axis=0)
+    w2 = 2.0 * (v[:, 1] * v[:, 1] + v[:, 0] * v[:, 2]).sum(axis=0)
     f0, f_w, f_ww = _exp_factor(w0)
-    vec = _jet_scale(np.stack([f0, f_w * w1, f_ww * w1 * w1 + f_w * w2]), v)
+    out = np.empty((4,) + v.shape[1:])
+    _jet_scale((f0, f_w * w1, f_ww * w1 * w1 + f_w * w2), v, out=out[:3])
     # g(w) = cos(sqrt w): g_w = -f / 2 and g_ww = -f_w / 2.
-    g = np.stack([np.cos(np.sqrt(w0)), -0.5 * f0 * w1, -0.5 * (f_w * w1 * w1 + f0 * w2)])
-    return np.concatenate([vec, g[None]], axis=0)
+    np.cos(np.sqrt(w0), out=out[3, 0])
+    np.multiply(-0.5 * f0, w1, out=out[3, 1])
+    np.multiply(-0.5, f_w * w1 * w1 + f0 * w2, out=out[3, 2])
+    return out
 
 
 def _jet_slerp(a, b, u):
@@ -335,8 +349,10 @@ def _jet_slerp(a, b, u):
     else:
         times, conj_times = _component_times(a), _component_times(a * _CONJ[:, None, None, None])
     log = _jet_log(_leibniz(conj_times, b))
-    v = np.stack([u * log[:, 0], log[:, 0] + u * log[:, 1], 2.0 * log[:, 1] + u * log[:, 2]],
-                 axis=1)
+    v = np.empty(log.shape)
+    np.multiply(u, log[:, 0], out=v[:, 0])
+    np.add(log[:, 0], u * log[:, 1], out=v[:, 1])
+    np.add(2.0 * log[:, 1], u * log[:, 2], out=v[:, 2])
     return _leibniz(times, _jet_exp(v))
 
 
@@ -357,7 +373,11 @@ def _constant_slerp_jet(q0, q1, u):
     e = np.concatenate([(u * np.sinc(angle / np.pi)) * log, np.cos(angle)[None]], axis=0)
     q = _mul(q0, e)
     pure = np.concatenate([log, np.zeros_like(log[:1])], axis=0)
-    return np.stack([q, _mul(q, pure), -(half ** 2) * q], axis=1)
+    jet = np.empty((4, 3) + q.shape[1:])
+    jet[:, 0] = q
+    jet[:, 1] = _mul(q, pure)
+    np.multiply(-(half ** 2), q, out=jet[:, 2])
+    return jet
 
 
 def curve_rates(controls, u):
@@ -369,18 +389,19 @@ def curve_rates(controls, u):
     base frame (see the module docstring for why the second has no ``q_u q_u*`` term).
     """
     u = np.atleast_1d(np.asarray(u, dtype=float))
-    q, q_u, q_uu = _curve_jet(np.asarray(controls, dtype=float), u)
-    rates = 2.0 * _mul(np.stack([q_u, q_uu], axis=1), (q * _CONJ[:, None])[:, None])
+    jet = _curve_jet(np.asarray(controls, dtype=float), u)
+    q = jet[:, 0]
+    rates = 2.0 * _mul(jet[:, 1:], (q * _CONJ[:, None])[:, None])
     return q.T, rates[:3, 0].T, rates[:3, 1].T
 
 
 def _curve_jet(controls, u):
-    """Jets (4, N) of q, q_u, q_uu by de Casteljau's construction (level 0 in closed form)."""
+    """Return the jet (4, 3, N) of q by de Casteljau's construction (level 0 in closed form)."""
     c = controls if controls.ndim == 2 else np.moveaxis(controls, 1, 0)     # (k[, N], 4)
     level = _constant_slerp_jet(c[:-1], c[1:], u)
     while level.shape[2] > 1:
         level = _jet_slerp(level[:, :, :-1], level[:, :, 1:], u)
-    return level[:, 0, 0], level[:, 1, 0], level[:, 2, 0]
+    return level[:, :, 0]
 
 
 class OrientationCurve:
@@ -397,8 +418,8 @@ class OrientationCurve:
 
     def jet(self, u):
         """Return (q, q_u, q_uu), each (N, 4), at parameter values u (N,) in [0, 1]."""
-        q, q_u, q_uu = _curve_jet(self.controls, np.atleast_1d(np.asarray(u, dtype=float)))
-        return q.T, q_u.T, q_uu.T
+        jet = _curve_jet(self.controls, np.atleast_1d(np.asarray(u, dtype=float)))
+        return jet[:, 0].T, jet[:, 1].T, jet[:, 2].T
 
     def evaluate(self, u):
         """Return q (N, 4), omega_u (N, 3) and alpha_u (N, 3) at u (N,): :func:`curve_rates`."""
