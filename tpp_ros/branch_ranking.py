@@ -184,10 +184,13 @@ def _frames_of_all(kin, q, checked):
 
 def _segment(samples: JointSamples, nodes: slice, s: np.ndarray) -> JointSamples:
     """Return the samples of one branch out of the stacked ones (its nodes ``nodes``)."""
-    return replace(samples, s=s, chain=frames_part(samples.chain, nodes), **{
-        name: getattr(samples, name)[nodes] for name in
-        ('p', 'p_s', 'p_ss', 'q', 'dq', 'ddq', 'x_s', 'x_ss', 'R')
-        if getattr(samples, name) is not None})
+    def part(x):
+        return None if x is None else x[nodes]
+
+    return JointSamples(s=s, p=samples.p[nodes], p_s=samples.p_s[nodes],
+                        p_ss=samples.p_ss[nodes], q=samples.q[nodes], dq=samples.dq[nodes],
+                        ddq=samples.ddq[nodes], chain=frames_part(samples.chain, nodes),
+                        x_s=part(samples.x_s), x_ss=part(samples.x_ss), R=part(samples.R))
 
 
 def stacked_samples(samples: list) -> tuple:

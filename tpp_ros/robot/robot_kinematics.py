@@ -31,6 +31,7 @@ The joint path (``tpp_ros.joint_path``) is written against this interface only.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 
 import numpy as np
 
@@ -68,9 +69,24 @@ def travel(q):
     return float(np.abs(wrap(np.diff(q, axis=0))).sum())
 
 
+def travels(qs) -> np.ndarray:
+    """:func:`travel` of each branch of qs (B, N, n) at once (the same numbers)."""
+    return np.abs(wrap(np.diff(qs, axis=1))).sum(axis=(1, 2))
+
+
+@functools.lru_cache(maxsize=64)
+def _coarse_nodes(N: int) -> np.ndarray:
+    nodes = np.unique(np.linspace(0, N - 1, min(N, COARSE_NODES)).round().astype(int))
+    nodes.flags.writeable = False        # shared by every caller
+    return nodes
+
+
 def coarse_nodes(N: int) -> np.ndarray:
-    """Return the indices of the coarse subsample (COARSE_NODES nodes at most) of N nodes."""
-    return np.unique(np.linspace(0, N - 1, min(N, COARSE_NODES)).round().astype(int))
+    """Return the indices of the coarse subsample (COARSE_NODES nodes at most) of N nodes.
+
+    Read-only, kept per N (np.unique's cost is that of the subsample's use).
+    """
+    return _coarse_nodes(int(N))
 
 
 def smallest_singular_value3(J: np.ndarray) -> np.ndarray:
@@ -500,7 +516,9 @@ class SerialKinematics:
             k = every[int(np.argmin(coarse[worst].valid))]
             raise TppError(ErrorKind.UNREACHABLE, 'no IK branch of the arm reaches the pose '
                            f'at {task.p[k].round(4).tolist()}', s=float(s[k]))
-        keep.sort(key=lambda name: travel(coarse[name].q))
+        # Shortest travel first (a stable sort, as list.sort: ties keep the order of names).
+        lengths = travels(np.stack([coarse[name].q for name in keep]))
+        keep = [keep[k] for k in np.argsort(lengths, kind='stable')]
         return self._solve_branches(task, s, keep, kept)
 
     def _kept(self, task, names) -> '_KeptBranches':
