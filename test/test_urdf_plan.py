@@ -398,6 +398,35 @@ def test_auto_on_the_ur5e_is_the_fastest_of_its_eight_branches():
         assert ranking.times[name] == pytest.approx(alone, rel=1e-9, abs=1e-12)
 
 
+def test_the_stacked_segments_join_at_exactly_equal_s():
+    """Segment b of the stacked ranking starts exactly where segment b - 1 ends.
+
+    With L the path length, b L may round above L + (b - 1) L (from b = 4 on: with the
+    UR5e's eight branches): a join of positive length with the arm at rest at both of its
+    ends is a point it cannot move off, which sent the branches after it to be ranked alone.
+    On a ranking grid scaled (by a few ulps) so that the sums round that way, the ranking is
+    that of the unscaled grid.
+    """
+    arm = robot('ur5e')
+    path = pose_path_from_poses(bezier_poses('ur5e'))
+    grid = path.grid(planner.RANK_GRID_POINTS)
+    built, _ = build_branches(arm, path, grid, branch_names(arm, path))
+    samples = {name: b[1] for name, b in built.items()}
+    assert len(samples) >= 5 and grid.s[0] == 0.0
+    for k in range(1, 1000):
+        s = grid.s * (1.0 + k * np.finfo(float).eps)
+        length = s[-1] - s[0]
+        if any(s[-1] + (b - 1) * length < b * length for b in range(2, len(samples))):
+            break
+    else:
+        pytest.fail('no scale found whose segment ends round apart')
+    ranking = rank_stacked(arm, grid, samples)
+    scaled = rank_stacked(arm, replace(grid, s=s), samples)
+    assert not scaled.alone and not ranking.alone and set(scaled.times) == set(samples)
+    for name, (cycle_time, _) in ranking.times.items():
+        assert scaled.times[name][0] == pytest.approx(cycle_time, rel=1e-12)
+
+
 def test_the_ranking_grid_takes_nodes_of_the_requested_one():
     """ranking_grid: the ranking nodes taken from the requested grid (one path evaluation).
 
