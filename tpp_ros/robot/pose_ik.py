@@ -575,8 +575,8 @@ def _ur(geo, RH, pH, signs):
     2-4 through the wrist point (a cosine equation), joint 5 from the tool z axis, joint 6 and
     the sum of joints 2-4 from the remaining rotation (subproblem 1), joint 3 from the
     distance of axes 2 and 4 (subproblem 3) and joint 2 from the elbow position. The
-    cosines and sines of the joints found come from ``cos_sin`` (SIMD tan: 2x np.cos and
-    np.sin on a few hundred angles and more).
+    cosines and sines of the joints found come from ``cos_sin`` (SIMD tan: twice as fast as
+    np.cos and np.sin from a few hundred angles on).
     """
     k = _ur_constants(geo)
     a1, a2, a3, _, a5, a6 = k.axes

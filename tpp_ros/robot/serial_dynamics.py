@@ -136,7 +136,7 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
         else:
             # F C and p + F t, skipping an exact identity C or zero t (parallel axes, as
             # on the UR elbow and wrist 1): the same numbers. F C row by row of F, as
-            # C^T F[i] (one stacked product: 3x einsum's speed).
+            # C^T F[i] (one stacked product, 3 times faster than einsum).
             F = R[:, :, j - 1]
             G = C.T @ F if k.turned[j] else F
             base = p[:, j - 1] + np.einsum('icN,c->iN', F, t) if k.offset[j] else p[:, j - 1]
@@ -161,7 +161,7 @@ def serial_frames(chain: SerialChain, q: np.ndarray) -> SerialFrames:
     R, p, tool_R, tool_p = _joint_frames(chain, q)
     com = p + np.einsum('icjN,jc->ijN', R, k.com)
     # R I R^T = sum_a lam_a (R e_a)(R e_a)^T: the principal axes e_a in the base frame, by
-    # one stacked matrix product per joint and row of R (2-3x einsum's time).
+    # one stacked matrix product per joint and row of R (2-3 times faster than einsum).
     turned = np.swapaxes(k.axes, 1, 2)[:, None] @ R.transpose(2, 0, 1, 3)      # (n, 3, a, N)
     principal = np.ascontiguousarray(turned.transpose(2, 1, 0, 3))
     return SerialFrames(R=R, p=p, tool_R=tool_R, tool_p=tool_p, com=com, principal=principal,
