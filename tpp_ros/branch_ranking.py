@@ -184,10 +184,13 @@ def _frames_of_all(kin, q, checked):
 
 def _segment(samples: JointSamples, nodes: slice, s: np.ndarray) -> JointSamples:
     """Return the samples of one branch out of the stacked ones (its nodes ``nodes``)."""
-    return replace(samples, s=s, chain=frames_part(samples.chain, nodes), **{
-        name: getattr(samples, name)[nodes] for name in
-        ('p', 'p_s', 'p_ss', 'q', 'dq', 'ddq', 'x_s', 'x_ss', 'R')
-        if getattr(samples, name) is not None})
+    def part(x):
+        return None if x is None else x[nodes]
+
+    return JointSamples(s=s, p=samples.p[nodes], p_s=samples.p_s[nodes],
+                        p_ss=samples.p_ss[nodes], q=samples.q[nodes], dq=samples.dq[nodes],
+                        ddq=samples.ddq[nodes], chain=frames_part(samples.chain, nodes),
+                        x_s=part(samples.x_s), x_ss=part(samples.x_ss), R=part(samples.R))
 
 
 def stacked_samples(samples: list) -> tuple:
@@ -258,8 +261,12 @@ def _solve(rows: ConstraintRows, grid: Grid, keep: list) -> list:
         stacked = replace(rows, c=rows.c[nodes], b=rows.b[nodes], g=rows.g[nodes],
                           x_cap=rows.x_cap[nodes])
     length = grid.s[-1] - grid.s[0]
-    s = (grid.s[None, :] + length * np.arange(count)[:, None]).reshape(-1)
-    stacked = replace(stacked, s=np.maximum.accumulate(s))   # b L + L, (b + 1) L: last bit
+    s = grid.s[None, :] + length * np.arange(count)[:, None]
+    # Each segment starts exactly where the one before ends: b L + L and (b + 1) L may differ
+    # in the last bit either way, and a join of positive length with x = 0 at both of its
+    # ends is a point the arm cannot move off.
+    s[1:, 0] = s[:-1, -1]
+    stacked = replace(stacked, s=s.reshape(-1))
     # Each segment's own steps (the differences of the shifted s would round), and at rest
     # at its ends as a plan is at its own: its time and row error are then those of its
     # branch planned alone, to the bit.
