@@ -798,7 +798,8 @@ def _finish(robot, options, stages, timings, branches=()) -> Plan:
     path, joint_path, state, rows, profile = stages
     clock = time.perf_counter()
     _require_finite(rows, profile)
-    trajectory = sample_trajectory(joint_path, profile.time_law, options.sample_period)
+    trajectory = sample_trajectory(joint_path, profile.time_law, options.sample_period,
+                                   grid=state.samples)
     timings['sampling'] = (time.perf_counter() - clock) * 1e3
     conventional = None
     if options.conventional:

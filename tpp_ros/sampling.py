@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tpp_ros.errors import TppError
-from tpp_ros.joint_path import JointPath
+from tpp_ros.joint_path import JointPath, JointSamples
 from tpp_ros.planning.time_law import TimeLaw
 from tpp_ros.robot.pose_ik import matrix_to_quaternion
 
@@ -101,15 +101,63 @@ def require_sampleable(duration: float, period: float) -> None:
         _too_many_points(duration, period, ratio)
 
 
-def sample_trajectory(joint_path: JointPath, law: TimeLaw, period: float) -> Trajectory:
+def sample_trajectory(joint_path: JointPath, law: TimeLaw, period: float,
+                      grid: JointSamples | None = None) -> Trajectory:
     """Evaluate the time law at the sample times and map it to the joints.
 
-    Raises TppError (see :func:`require_sampleable`) before sampling a trajectory too long or
-    of too many points.
+    With ``grid``, the joint path on the nodes the profile was planned on, q(s) between two
+    nodes is the quintic Hermite interpolant of (q, q', q'') at both (:func:`grid_joint_path`)
+    instead of inverse kinematics at every sample (:func:`evaluate_trajectory`, the exact
+    evaluation). Raises TppError (see :func:`require_sampleable`) before sampling a
+    trajectory too long or of too many points.
     """
     require_sampleable(law.duration, period)
     t = sample_times(law.duration, period)
-    return evaluate_trajectory(joint_path, law, t)
+    if grid is None:
+        return evaluate_trajectory(joint_path, law, t)
+    s, s_dot, s_ddot = law.evaluate(t)
+    q, dq, ddq = grid_joint_path(grid, s)
+    kin = joint_path.robot.kinematics
+    fr = kin.frames(q)
+    R = None if grid.R is None else np.transpose(fr.tool_R, (2, 0, 1))
+    return _trajectory(joint_path.robot, t, s, s_dot, s_ddot, kin.tool_position(fr), q, dq,
+                       ddq, fr, R)
+
+
+def grid_joint_path(grid: JointSamples, s: np.ndarray):
+    """q, q' and q'' (M, n) at s by the quintic Hermite interpolant of the grid's nodes.
+
+    On the interval [s_k, s_k+1] of length h, with u = (s - s_k) / h, q is the quintic
+    polynomial matching q, q' and q'' at both nodes (exact to O(h^6); q' and q'' are its
+    derivatives). It is written as the Taylor polynomial of node k plus
+    u^3 (c3 + c4 u + c5 u^2), so that a sample on node k is that node's values exactly: the
+    path's end configurations at t = 0 and t = T, whatever the rounding. The rounding of the
+    nodes' q (a few ulp) enters q'' as some 10 ulp / h^2: 1e-9 of q'' at N = 1000 nodes.
+    """
+    nodes = grid.s
+    last = len(nodes) - 1
+    # The interval k of each sample (a junction's s on the later piece's node); a sample at
+    # the end is on the last node (k = last, h = 0, u = 0).
+    s = np.minimum(np.maximum(s, nodes[0]), nodes[-1])
+    k = np.minimum(np.searchsorted(nodes, s, side='right') - 1, last)
+    k1 = np.minimum(k + 1, last)
+    h = (nodes[k1] - nodes[k])[:, None]
+    h_safe = np.where(h > 0.0, h, 1.0)
+    r = (s - nodes[k])[:, None]
+    u = r / h_safe
+    q0, d0, dd0 = grid.q[k], grid.dq[k], grid.ddq[k]
+    # The end values the Taylor polynomial of node k misses, in units of q (h = 0: zero).
+    miss = grid.q[k1] - q0 - h * (d0 + 0.5 * h * dd0)
+    miss_d = h * (grid.dq[k1] - d0 - h * dd0)
+    miss_dd = h * h * (grid.ddq[k1] - dd0)
+    c3 = 10.0 * miss - 4.0 * miss_d + 0.5 * miss_dd
+    c4 = -15.0 * miss + 7.0 * miss_d - miss_dd
+    c5 = 6.0 * miss - 3.0 * miss_d + 0.5 * miss_dd
+    uu = u * u
+    q = q0 + r * (d0 + 0.5 * r * dd0) + uu * u * (c3 + u * (c4 + u * c5))
+    dq = d0 + r * dd0 + uu * (3.0 * c3 + u * (4.0 * c4 + 5.0 * u * c5)) / h_safe
+    ddq = dd0 + u * (6.0 * c3 + u * (12.0 * c4 + 20.0 * u * c5)) / (h_safe * h_safe)
+    return q, dq, ddq
 
 
 def _moving_sign(dq):
@@ -118,20 +166,29 @@ def _moving_sign(dq):
 
 
 def evaluate_trajectory(joint_path: JointPath, law: TimeLaw, t: np.ndarray) -> Trajectory:
-    """Trajectory at arbitrary times (also used to re-check a plan on a finer sampling)."""
+    """Trajectory at arbitrary times (also used to re-check a plan on a finer sampling).
+
+    Exact: q by inverse kinematics at the sampled path positions, the end point and the
+    orientation those of the path there.
+    """
     s, s_dot, s_ddot = law.evaluate(t)
     js = joint_path.evaluate(s)
-    qd = js.dq * s_dot[:, None]
-    qdd = js.dq * s_ddot[:, None] + js.ddq * (s_dot ** 2)[:, None]
-    robot = joint_path.robot
-    tau = robot.kinematics.inverse_dynamics(js.chain, qd, qdd)
+    return _trajectory(joint_path.robot, t, s, s_dot, s_ddot, js.p, js.q, js.dq, js.ddq,
+                       js.chain, js.R)
+
+
+def _trajectory(robot, t, s, s_dot, s_ddot, p, q, dq, ddq, fr, R) -> Trajectory:
+    """Return the Trajectory of the path states (q, q', q'', their frames) and the time law."""
+    qd = dq * s_dot[:, None]
+    qdd = dq * s_ddot[:, None] + ddq * (s_dot ** 2)[:, None]
+    tau = robot.kinematics.inverse_dynamics(fr, qd, qdd)
     if robot.drives is not None:
         # The motor torque: plus friction, the Coulomb term with the sign of q' (the arm
         # moves forward along the path; at rest the value of the motion that follows or
         # precedes, see tpp_ros/robot/drives.py), none where the joint does not move.
-        tau = tau + robot.drives.friction_torque(qd, direction=_moving_sign(js.dq))
+        tau = tau + robot.drives.friction_torque(qd, direction=_moving_sign(dq))
     # + 0.0 turns -0.0 into 0.0 (a zero rate times a negative q' is -0.0; it prints as such)
     return Trajectory(joint_names=robot.joint_names, t=np.asarray(t, dtype=float) + 0.0,
-                      s=s + 0.0, s_dot=s_dot + 0.0, s_ddot=s_ddot + 0.0, p=js.p + 0.0,
-                      q=js.q + 0.0, qd=qd + 0.0, qdd=qdd + 0.0, tau=tau + 0.0,
-                      orientation=None if js.R is None else matrix_to_quaternion(js.R))
+                      s=s + 0.0, s_dot=s_dot + 0.0, s_ddot=s_ddot + 0.0, p=p + 0.0,
+                      q=q + 0.0, qd=qd + 0.0, qdd=qdd + 0.0, tau=tau + 0.0,
+                      orientation=None if R is None else matrix_to_quaternion(R))
