@@ -175,7 +175,13 @@ def _distance_after(x0, u0, gamma, elapsed, ds):
     can jump to the far end, where the speed is zero and Newton cannot come back.
     """
     lo, hi = np.zeros_like(ds), np.array(ds, dtype=float)
-    r = np.minimum(np.maximum(np.sqrt(x0) * elapsed + 0.5 * u0 * elapsed ** 2, 0.0), ds)
+    # Started from the Taylor polynomial of r(t) to t^4 (s_ddot = u0 + gamma r, so that
+    # d^3s/dt^3 = gamma s_dot and d^4s/dt^4 = gamma s_ddot): one Newton step fewer than
+    # from constant acceleration.
+    v0 = np.sqrt(x0)
+    r = elapsed * (v0 + elapsed * (0.5 * u0 + elapsed * gamma * (v0 / 6.0
+                                                                 + elapsed * u0 / 24.0)))
+    r = np.minimum(np.maximum(r, 0.0), ds)
     bracket_tol = TIME_SOLVE_TOL * ds
     two_u0 = 2.0 * u0
     for _ in range(TIME_SOLVE_STEPS):
