@@ -2,9 +2,12 @@
 
 Samples are taken every ``period`` from t = 0, with the last one exactly at the cycle time
 (so the first is always the start and the last the end, whatever the period).
-q is computed by inverse kinematics at the sampled path positions (not interpolated), the
-joint rates by Eq. 20 (q_dot = q' s_dot, q_ddot = q' s_ddot + q'' s_dot^2) and the torques by
-inverse dynamics of those states.
+The planner's samples take q, q' and q'' between two grid nodes from the quintic Hermite
+interpolant of the nodes' (q, q', q'') (:func:`grid_joint_path`, exact to O(h^6)); the exact
+evaluation (:func:`evaluate_trajectory`, used to re-check a plan on finer samplings) solves the
+inverse kinematics at every sampled path position. Then the joint rates by Eq. 20
+(q_dot = q' s_dot, q_ddot = q' s_ddot + q'' s_dot^2) and the torques by inverse dynamics of
+those states.
 """
 
 from __future__ import annotations
