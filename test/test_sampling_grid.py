@@ -12,7 +12,7 @@ import pytest
 from tpp_ros import paper, resources
 from tpp_ros.planner import plan_path, PlanOptions
 from tpp_ros.robot.model import load_robot
-from tpp_ros.sampling import evaluate_trajectory, grid_joint_path
+from tpp_ros.sampling import _interpolable, evaluate_trajectory, grid_joint_path
 from tpp_ros.tools.drives_report import ur5e_poses
 
 DH_ROBOT = load_robot(resources.default_robot_path())
@@ -95,3 +95,14 @@ def test_the_interpolant_is_the_nodes_on_the_nodes_and_matches_between():
     np.testing.assert_allclose(q, exact.q, rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(dq, exact.dq, rtol=0.0, atol=1e-10 * np.abs(exact.dq).max())
     np.testing.assert_allclose(ddq, exact.ddq, rtol=0.0, atol=1e-8 * np.abs(exact.ddq).max())
+
+
+def test_a_grid_too_fine_for_the_interpolant_is_sampled_exactly():
+    """At N = 10000 the nodes' rounding over h^2 could exceed GRID_QDD_TOL: exact samples."""
+    plan = plan_path(DH_ROBOT, paper.CONTROL_POINTS, PlanOptions(grid_points=10000,
+                                                                 conventional=False))
+    assert not _interpolable(plan.grid) and _interpolable(_plan('paper').grid)
+    published = plan.trajectory
+    exact = evaluate_trajectory(plan.joint_path, plan.profile.time_law, published.t)
+    for name in ('t', 's', 's_dot', 's_ddot', 'p', 'q', 'qd', 'qdd', 'tau'):
+        assert np.array_equal(getattr(published, name), getattr(exact, name)), name

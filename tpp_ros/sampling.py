@@ -27,6 +27,12 @@ MAX_CYCLE_TIME = float(2 ** 31 - 1)
 #: Most samples of one trajectory. Each becomes a JointTrajectoryPoint: 100000 are some 20 MB
 #: of message and 1000 s of motion at the default 0.01 s period; 681271 took 1.6 GB at peak.
 MAX_TRAJECTORY_POINTS = 100_000
+#: Largest error of the interpolated q'' (:func:`grid_joint_path`) from the rounding of the
+#: nodes' q, as a share of the largest |q''| on the grid. That error is some
+#: 64 ulp(q) / h^2 (IK rounds q to a few ulp, |d^2 H / du^2| <= 5.8 for the Hermite basis
+#: H): on a grid finer than it allows (the UR5e's pose path from some 2700 nodes, the
+#: paper's from 6000) the samples are evaluated exactly instead.
+GRID_QDD_TOL = 1e-7
 
 
 @dataclass(frozen=True)
@@ -111,12 +117,12 @@ def sample_trajectory(joint_path: JointPath, law: TimeLaw, period: float,
     With ``grid``, the joint path on the nodes the profile was planned on, q(s) between two
     nodes is the quintic Hermite interpolant of (q, q', q'') at both (:func:`grid_joint_path`)
     instead of inverse kinematics at every sample (:func:`evaluate_trajectory`, the exact
-    evaluation). Raises TppError (see :func:`require_sampleable`) before sampling a
-    trajectory too long or of too many points.
+    evaluation), unless the grid is too fine for it (GRID_QDD_TOL). Raises TppError (see
+    :func:`require_sampleable`) before sampling a trajectory too long or of too many points.
     """
     require_sampleable(law.duration, period)
     t = sample_times(law.duration, period)
-    if grid is None:
+    if grid is None or not _interpolable(grid):
         return evaluate_trajectory(joint_path, law, t)
     s, s_dot, s_ddot = law.evaluate(t)
     q, dq, ddq = grid_joint_path(grid, s)
@@ -125,6 +131,15 @@ def sample_trajectory(joint_path: JointPath, law: TimeLaw, period: float,
     R = None if grid.R is None else np.transpose(fr.tool_R, (2, 0, 1))
     return _trajectory(joint_path.robot, t, s, s_dot, s_ddot, kin.tool_position(fr), q, dq,
                        ddq, fr, R)
+
+
+def _interpolable(grid: JointSamples) -> bool:
+    """Whether q'' interpolated on the grid is within GRID_QDD_TOL of the exact one."""
+    h = np.diff(grid.s)
+    h_min = np.min(h, where=h > 0.0, initial=np.inf)     # junctions are zero-length
+    q_max = max(grid.q.max(), -grid.q.min())
+    ddq_max = max(grid.ddq.max(), -grid.ddq.min())
+    return bool(64.0 * np.spacing(q_max) <= GRID_QDD_TOL * ddq_max * h_min * h_min)
 
 
 def grid_joint_path(grid: JointSamples, s: np.ndarray):
