@@ -101,7 +101,8 @@ def test_a_grid_too_fine_for_the_interpolant_is_sampled_exactly():
     """At N = 10000 the nodes' rounding over h^2 could exceed GRID_QDD_TOL: exact samples."""
     plan = plan_path(DH_ROBOT, paper.CONTROL_POINTS, PlanOptions(grid_points=10000,
                                                                  conventional=False))
-    assert not _interpolable(plan.grid) and _interpolable(_plan('paper').grid)
+    assert not _interpolable(plan.grid, plan.trajectory.s)
+    assert _interpolable(_plan('paper').grid, _plan('paper').trajectory.s)
     published = plan.trajectory
     exact = evaluate_trajectory(plan.joint_path, plan.profile.time_law, published.t)
     for name in ('t', 's', 's_dot', 's_ddot', 'p', 'q', 'qd', 'qdd', 'tau'):

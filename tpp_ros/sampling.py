@@ -28,7 +28,7 @@ MAX_CYCLE_TIME = float(2 ** 31 - 1)
 #: of message and 1000 s of motion at the default 0.01 s period; 681271 took 1.6 GB at peak.
 MAX_TRAJECTORY_POINTS = 100_000
 #: Largest error of the interpolated q'' (:func:`grid_joint_path`) from the rounding of the
-#: nodes' q, as a share of the largest |q''| on the grid. That error is some
+#: nodes' q, as a share of the largest |q''| at the nodes sampled. That error is some
 #: 64 ulp(q) / h^2 (IK rounds q to a few ulp, |d^2 H / du^2| <= 5.8 for the Hermite basis
 #: H): on a grid finer than it allows (the UR5e's pose path from some 2700 nodes, the
 #: paper's from 6000) the samples are evaluated exactly instead.
@@ -122,9 +122,9 @@ def sample_trajectory(joint_path: JointPath, law: TimeLaw, period: float,
     """
     require_sampleable(law.duration, period)
     t = sample_times(law.duration, period)
-    if grid is None or not _interpolable(grid):
-        return evaluate_trajectory(joint_path, law, t)
     s, s_dot, s_ddot = law.evaluate(t)
+    if grid is None or not _interpolable(grid, s):
+        return _exact_trajectory(joint_path, t, s, s_dot, s_ddot)
     q, dq, ddq = grid_joint_path(grid, s)
     kin = joint_path.robot.kinematics
     fr = kin.frames(q)
@@ -133,12 +133,19 @@ def sample_trajectory(joint_path: JointPath, law: TimeLaw, period: float,
                        ddq, fr, R)
 
 
-def _interpolable(grid: JointSamples) -> bool:
-    """Whether q'' interpolated on the grid is within GRID_QDD_TOL of the exact one."""
-    h = np.diff(grid.s)
-    h_min = np.min(h, where=h > 0.0, initial=np.inf)     # junctions are zero-length
-    q_max = max(grid.q.max(), -grid.q.min())
-    ddq_max = max(grid.ddq.max(), -grid.ddq.min())
+def _interpolable(grid: JointSamples, s: np.ndarray) -> bool:
+    """Whether q'' interpolated at s is within GRID_QDD_TOL of the exact one.
+
+    The bound is taken on the intervals of the samples (the shortest, the largest |q| and
+    |q''| at their right nodes), so that it costs the same on any grid.
+    """
+    right = np.searchsorted(grid.s, s, side='right')      # the right node of each interval
+    right = right[(right > 0) & (right < len(grid.s))]
+    if not len(right):                           # all on the end node: the node's values
+        return True
+    h_min = (grid.s[right] - grid.s[right - 1]).min()
+    q_max = np.abs(grid.q[right]).max()
+    ddq_max = np.abs(grid.ddq[right]).max()
     return bool(64.0 * np.spacing(q_max) <= GRID_QDD_TOL * ddq_max * h_min * h_min)
 
 
@@ -150,7 +157,8 @@ def grid_joint_path(grid: JointSamples, s: np.ndarray):
     derivatives). It is written as the Taylor polynomial of node k plus
     u^3 (c3 + c4 u + c5 u^2), so that a sample on node k is that node's values exactly: the
     path's end configurations at t = 0 and t = T, whatever the rounding. The rounding of the
-    nodes' q (a few ulp) enters q'' as some 10 ulp / h^2: 1e-9 of q'' at N = 1000 nodes.
+    nodes' q (a few ulp) enters q'' as up to some 64 ulp / h^2 (see GRID_QDD_TOL): 1e-9 of q''
+    at N = 1000 nodes.
     """
     nodes = grid.s
     last = len(nodes) - 1
@@ -189,7 +197,11 @@ def evaluate_trajectory(joint_path: JointPath, law: TimeLaw, t: np.ndarray) -> T
     Exact: q by inverse kinematics at the sampled path positions, the end point and the
     orientation those of the path there.
     """
-    s, s_dot, s_ddot = law.evaluate(t)
+    return _exact_trajectory(joint_path, t, *law.evaluate(t))
+
+
+def _exact_trajectory(joint_path, t, s, s_dot, s_ddot) -> Trajectory:
+    """Return the Trajectory of the time law's samples with IK at every s."""
     js = joint_path.evaluate(s)
     return _trajectory(joint_path.robot, t, s, s_dot, s_ddot, js.p, js.q, js.dq, js.ddq,
                        js.chain, js.R)
