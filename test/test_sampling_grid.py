@@ -6,6 +6,8 @@ The planner publishes q(s) from the quintic Hermite interpolant of the grid's (q
 refined coarse grid, on a path with a corner and on the UR5e's pose path.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -107,3 +109,22 @@ def test_a_grid_too_fine_for_the_interpolant_is_sampled_exactly():
     exact = evaluate_trajectory(plan.joint_path, plan.profile.time_law, published.t)
     for name in ('t', 's', 's_dot', 's_ddot', 'p', 'q', 'qd', 'qdd', 'tau'):
         assert np.array_equal(getattr(published, name), getattr(exact, name)), name
+
+
+def test_a_joint_still_at_both_nodes_does_not_move_between_them():
+    """The rounding of a still joint's q (an ulp a node) must not give it a q' (and friction).
+
+    Between two nodes the interpolant's q' of such noise is some ulp / h (4 ulp at h = 1e-3:
+    1.7e-12, above STILL_TOL); the joint keeps the node's q' instead.
+    """
+    plan = _plan('paper')
+    grid = plan.grid
+    q = grid.q.copy()
+    q[:, 0] = 1.5 + 4.0 * np.spacing(1.5) * (np.arange(len(q)) % 2)     # 4 ulp up, down
+    dq, ddq = grid.dq.copy(), grid.ddq.copy()
+    dq[:, 0] = ddq[:, 0] = 0.0
+    still = dataclasses.replace(grid, q=q, dq=dq, ddq=ddq)
+    middle = 0.5 * (grid.s[1:] + grid.s[:-1])
+    _, dq_mid, _ = grid_joint_path(still, middle)
+    assert not dq_mid[:, 0].any()
+    assert np.array_equal(dq_mid[:, 1:], grid_joint_path(grid, middle)[1][:, 1:])

@@ -19,6 +19,7 @@ import numpy as np
 from tpp_ros.errors import TppError
 from tpp_ros.joint_path import JointPath, JointSamples
 from tpp_ros.planning.time_law import TimeLaw
+from tpp_ros.robot.drives import STILL_TOL
 from tpp_ros.robot.pose_ik import matrix_to_quaternion
 
 #: Longest cycle time sampled, s: ``time_from_start`` (builtin_interfaces/Duration) holds int32
@@ -158,7 +159,8 @@ def grid_joint_path(grid: JointSamples, s: np.ndarray):
     u^3 (c3 + c4 u + c5 u^2), so that a sample on node k is that node's values exactly: the
     path's end configurations at t = 0 and t = T, whatever the rounding. The rounding of the
     nodes' q (a few ulp) enters q'' as up to some 64 ulp / h^2 (see GRID_QDD_TOL): 1e-9 of q''
-    at N = 1000 nodes.
+    at N = 1000 nodes. A joint still at both nodes (|q'| <= STILL_TOL) keeps the q' of the
+    left one.
     """
     nodes = grid.s
     last = len(nodes) - 1
@@ -183,11 +185,15 @@ def grid_joint_path(grid: JointSamples, s: np.ndarray):
     q = q0 + r * (d0 + 0.5 * r * dd0) + uu * u * (c3 + u * (c4 + u * c5))
     dq = d0 + r * dd0 + uu * (3.0 * c3 + u * (4.0 * c4 + 5.0 * u * c5)) / h_safe
     ddq = dd0 + u * (6.0 * c3 + u * (12.0 * c4 + 20.0 * u * c5)) / (h_safe * h_safe)
+    # A joint still at both nodes stays still between them (its friction has no sign): the
+    # rounding of its q, some ulp / h in q', must not make it move.
+    still = (np.abs(d0) <= STILL_TOL) & (np.abs(grid.dq[k1]) <= STILL_TOL)
+    if still.any():
+        dq[still] = d0[still]
     return q, dq, ddq
 
 
 def _moving_sign(dq):
-    from tpp_ros.robot.drives import STILL_TOL
     return np.where(np.abs(dq) <= STILL_TOL, 0.0, np.sign(dq))
 
 
