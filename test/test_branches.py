@@ -217,13 +217,15 @@ def test_auto_costs_one_full_plan_when_the_ranking_separates_the_branches():
     assert plan.summary()['grid_points'] == 1000
 
 
-def test_a_branch_the_unrefined_requested_grid_rules_out_is_not_refined():
+def test_a_branch_the_unrefined_requested_grid_rules_out_is_not_refined(monkeypatch):
     """Bezier (b): right_up is 1.3 % slower than left_down, too close for the ranking.
 
     It is planned on the requested grid, but not refined: its time there, shrunk by that
     grid's row-error margin (at least RANK_MARGIN_MIN), already exceeds left_down's planned
-    time. The choice is the same.
+    time. The choice is the same. (With a gain of 2: at STOP_ERROR_GAIN's 4 the margin of
+    this grid's row error is wider than the 1.3 %, and right_up is refined.)
     """
+    monkeypatch.setattr(planner, 'STOP_ERROR_GAIN', 2.0)
     points = SEVERAL['bezier_left_up_slow']
     plan = plan_path(ROBOT, points, FAST)
     outcomes = {b.name: b for b in plan.branches}
@@ -255,11 +257,13 @@ def test_a_grid_the_time_law_cannot_cross_does_not_rule_a_branch_out():
 
 
 def test_a_bezier_ranking_grid_takes_nodes_of_the_requested_one(monkeypatch):
-    """ranking_grid on a position Bezier (one or composite): every 10th requested node.
+    """ranking_grid on a position Bezier (one or composite): nodes of the requested grid.
 
-    The positions are path.grid(100)'s to rounding, the task the path's own there, and the
-    requested grid's evaluation is kept by the path (the joint path's build reuses it); a
-    line (cheap to evaluate again) gets the plain ranking grid.
+    Every k-th requested node (path.grid(RANK_GRID_POINTS)'s positions to rounding) and,
+    next to every rest node (the ends, a corner's two nodes), the requested nodes 1, 3, 6,
+    ... intervals away; the task the path's own there, and the requested grid's evaluation
+    kept by the path (the joint path's build reuses it); a line (cheap to evaluate again)
+    gets the same nodes, its task evaluated by the ranking.
     """
     shift = paper.CONTROL_POINTS[3] - paper.CONTROL_POINTS[0]        # two pieces alike
     composite = np.concatenate([paper.CONTROL_POINTS, paper.CONTROL_POINTS[1:] + shift])
@@ -269,8 +273,15 @@ def test_a_bezier_ranking_grid_takes_nodes_of_the_requested_one(monkeypatch):
         grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, 1000)
         full = path.grid(1000)
         assert task.R is None
-        np.testing.assert_allclose(grid.s, plain.s, rtol=0, atol=1e-15)
-        np.testing.assert_array_equal(grid.piece, plain.piece)
+        assert np.isin(grid.s, full.s).all()
+        assert np.abs(grid.s[:, None] - plain.s[None]).min(axis=0).max() <= 1e-15
+        np.testing.assert_array_equal(grid.is_stop, plain.is_stop)
+        # The interval next to every rest node is the requested grid's there.
+        assert grid.s[1] - grid.s[0] == full.s[1] - full.s[0]
+        assert grid.s[-1] - grid.s[-2] == full.s[-1] - full.s[-2]
+        for (a, b), (fa, fb) in zip(grid.stops, full.stops):
+            assert grid.s[a] - grid.s[a - 1] == full.s[fa] - full.s[fa - 1]
+            assert grid.s[b + 1] - grid.s[b] == full.s[fb + 1] - full.s[fb]
         want = path_from_points(points).evaluate(grid.s, grid.piece)
         for got, value in zip((task.p, task.x_s, task.x_ss), want):
             np.testing.assert_allclose(got, value, rtol=0, atol=1e-13 * np.abs(value).max())
@@ -280,7 +291,20 @@ def test_a_bezier_ranking_grid_takes_nodes_of_the_requested_one(monkeypatch):
     line = path_from_points(SEVERAL['line_four_branches'])
     grid, task = ranking_grid(line, planner.RANK_GRID_POINTS, 1000)
     assert task is None
-    np.testing.assert_array_equal(grid.s, line.grid(planner.RANK_GRID_POINTS).s)
+    assert np.isin(grid.s, line.grid(1000).s).all()
+    assert grid.s[1] == line.grid(1000).s[1]
+    # Pieces whose ranking intervals do not divide the requested ones (a corner here): the
+    # plain grid, the intervals at its rest nodes split to about the requested length.
+    corner = path_from_points(np.array(CORNER_PATH, dtype=float))
+    grid, task = ranking_grid(corner, planner.RANK_GRID_POINTS, 1000)
+    full = corner.grid(1000)
+    assert task is None and len(grid.stops) == 1
+    (a, b), (fa, fb) = grid.stops[0], full.stops[0]
+    for got, want in ((grid.s[1] - grid.s[0], full.s[1] - full.s[0]),
+                      (grid.s[a] - grid.s[a - 1], full.s[fa] - full.s[fa - 1]),
+                      (grid.s[b + 1] - grid.s[b], full.s[fb + 1] - full.s[fb]),
+                      (grid.s[-1] - grid.s[-2], full.s[-1] - full.s[-2])):
+        assert got == pytest.approx(want, rel=0.5)
 
 
 # ------------------------------------------------------------------------- start configuration

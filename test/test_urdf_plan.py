@@ -430,25 +430,65 @@ def test_the_stacked_segments_join_at_exactly_equal_s():
 def test_the_ranking_grid_takes_nodes_of_the_requested_one():
     """ranking_grid: the ranking nodes taken from the requested grid (one path evaluation).
 
-    Where 100 ranking intervals divide the requested ones, the nodes are every k-th of the
-    requested grid (the same positions as path.grid(100) to rounding) and the task is the
-    path's own there (to rounding: its batch is another); where they do not, the plain
-    ranking grid, evaluated by the ranking.
+    Where the ranking intervals divide the requested ones, the nodes are every k-th of the
+    requested grid (the same positions as path.grid(RANK_GRID_POINTS) to rounding) plus, next
+    to each rest end, the requested nodes 1, 3, 6, ... intervals away (so that the interval
+    at a rest end is the requested grid's own), and the task is the path's own there (to
+    rounding: its batch is another); where they do not, the plain ranking grid with its end
+    intervals split to about the requested length, evaluated by the ranking.
     """
     path = pose_path_from_poses(bezier_poses('ur5e'))
     plain = path.grid(planner.RANK_GRID_POINTS)
     grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, 1000)
     full = path.grid(1000)
-    np.testing.assert_array_equal(grid.s, full.s[::10])
-    np.testing.assert_allclose(grid.s, plain.s, rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(grid.piece, plain.piece)
+    k = 1000 // planner.RANK_GRID_POINTS
+    ends = np.cumsum(np.arange(1, k))
+    ends = ends[ends < k]
+    want = np.union1d(np.arange(0, 1001, k), np.concatenate([ends, 1000 - ends]))
+    np.testing.assert_array_equal(grid.s, full.s[want])
+    np.testing.assert_allclose(full.s[::k], plain.s, rtol=0, atol=1e-15)
+    assert grid.s[1] - grid.s[0] == full.s[1] - full.s[0]
     ev = pose_path_from_poses(bezier_poses('ur5e')).evaluate(grid.s, grid.piece)
     for got, want in zip(task, (ev.p, ev.rotation, ev.x_s, ev.x_ss)):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
-    for intervals in (1050, planner.RANK_GRID_POINTS):
-        grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, intervals)
-        assert task is None
-        np.testing.assert_array_equal(grid.s, plain.s)
+    grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, 1030)
+    assert task is None
+    inner = plain.s[1:-1]
+    np.testing.assert_array_equal(grid.s[np.isin(grid.s, inner)], inner)
+    step = path.length / 1030
+    assert grid.s[1] - grid.s[0] == pytest.approx(step, rel=0.1)
+    assert grid.s[-1] - grid.s[-2] == pytest.approx(step, rel=0.1)
+    grid, task = ranking_grid(path, planner.RANK_GRID_POINTS, planner.RANK_GRID_POINTS)
+    assert task is None
+    np.testing.assert_array_equal(grid.s, plain.s)
+
+
+#: A UR5e pose Bezier (bent_curve_poses of these two configurations) on which a branch
+#: rides its velocity limits up to the path end: the arm brakes within a fraction of a
+#: coarse interval, and a plan pays about h / sqrt(x) for the last interval.
+BRAKING_CONFIGURATIONS = ([0.163, -1.225, 1.838, -0.509, -2.116, 0.566],
+                          [0.284, -0.551, 1.124, -1.318, -0.63, 1.632])
+
+
+def test_the_ranking_time_is_within_its_margin_where_the_arm_brakes_at_the_end():
+    """The ranking grid's rest ends are the requested grid's: its time stays in the margin.
+
+    On the plain 100-interval grid this branch's time exceeds its plan on 1000 intervals by
+    2.2 %, while the ranking margin (10x a row error of 8e-5, at least 1 %) is 1 %: a faster
+    branch could have been left out. On the ranking grid it is within a tenth of the margin.
+    """
+    arm = robot('ur5e')
+    poses = bent_curve_poses(arm, *BRAKING_CONFIGURATIONS)
+    name = 'shoulder_right-elbow_up-wrist_up'
+    options = PlanOptions(conventional=False)
+    path = planner.task_path(arm, poses)
+    full = plan_path(arm, poses, replace(options, branch=name)).cycle_time
+    plain, error = planner._grid_time(arm, path, replace(options, grid_points=100), name)
+    assert plain / full - 1.0 > 2.0 * planner._rank_margin(error)
+    grid, _ = ranking_grid(path, planner.RANK_GRID_POINTS, 1000)
+    ranked, error = planner._grid_time(
+        arm, path, replace(options, grid_points=planner.RANK_GRID_POINTS), name, grid=grid)
+    assert abs(ranked / full - 1.0) < 0.1 * planner._rank_margin(error)
 
 
 def test_the_ur5e_branches_built_together_equal_each_built_alone():

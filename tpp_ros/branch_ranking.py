@@ -64,28 +64,64 @@ class StackedRanking:
 def ranking_grid(path, intervals: int, full_intervals: int) -> tuple:
     """Return the ranking grid of ``intervals`` and the task path on it, or None.
 
-    A pose path and a Bezier path (one or composite) keep their last evaluations
-    (``PosePath.evaluate``, ``BezierPath.evaluate``): where every piece's ranking intervals
-    divide its intervals on the requested grid, the ranking nodes are nodes of the requested
-    grid (the same positions to rounding), so the path is evaluated there once, for the
-    ranking (a subset) and the requested grid's joint path (the kept evaluation). The grid
-    returned then has the requested grid's positions of those nodes.
+    The grid is ``path.grid(intervals)`` with its rest ends resolved as on the requested
+    grid of ``full_intervals``: next to every node where the arm is at rest (the path's ends
+    and its stops), the requested grid's nodes 1, 3, 6, 10, ... of its intervals away (the
+    triangular numbers, less than one ranking interval) are added, so that the interval
+    next to a rest node is the requested grid's own. Where a velocity limit holds the arm
+    near its top speed up to a rest end, the arm brakes within a fraction of an interval
+    and a plan pays about h / sqrt(x) for that interval, h its length: with the ranking
+    grid's h that overestimated a UR5e branch's time by 2.2 % where the largest row error,
+    the ranking margin's measure, was 8e-5 (``planner.RANK_ERROR_GAIN``); with the requested
+    grid's h the ranking pays what the plan pays.
+
+    Where every piece's ranking intervals divide its intervals on the requested grid, the
+    ranking nodes are nodes of the requested grid (the same positions to rounding). A pose
+    path and a Bezier path (one or composite) keep their last evaluations
+    (``PosePath.evaluate``, ``BezierPath.evaluate``): the path is then evaluated once, on
+    the requested grid, for the ranking (a subset, returned) and the requested grid's joint
+    path (the kept evaluation). Elsewhere the task is None (the ranking evaluates it).
     """
     grid = path.grid(intervals)
-    if not isinstance(path, _KEEPS_EVALUATIONS) or full_intervals == intervals:
+    if full_intervals == intervals:
         return grid, None
     full = path.grid(full_intervals)
     counts = np.bincount(grid.piece) - 1                   # intervals of each piece
     full_counts = np.bincount(full.piece, minlength=len(counts)) - 1
     if len(full_counts) != len(counts) or np.any(full_counts % counts):
-        return grid, None
+        # Not nodes of the requested grid: the rest ends' intervals split to about its
+        # interval length instead.
+        per = np.maximum(1, np.round(full_counts[:len(counts)] / counts)).astype(int)
+        split = np.ones(grid.node_count - 1, dtype=int)
+        for node, step in _rest_nodes(grid):
+            split[node if step > 0 else node - 1] = per[grid.piece[node]]
+        return grid.refine(split)[0], None
     first = np.cumsum(counts + 1) - (counts + 1)           # first node of each piece
     full_first = np.cumsum(full_counts + 1) - (full_counts + 1)
     local = np.arange(grid.node_count) - first[grid.piece]
-    nodes = full_first[grid.piece] + local * (full_counts // counts)[grid.piece]
+    ratio = full_counts // counts
+    coarse = full_first[grid.piece] + local * ratio[grid.piece]
+    added = [node + step * _TRIANGULAR[_TRIANGULAR < ratio[full.piece[node]]]
+             for node, step in _rest_nodes(full)]
+    nodes = np.union1d(coarse, np.concatenate(added)) if added else coarse
+    ranking = Grid(s=full.s[nodes], piece=full.piece[nodes],
+                   junctions=np.searchsorted(nodes, coarse[grid.junctions]),
+                   is_stop=grid.is_stop, requested=grid.requested)
+    if not isinstance(path, _KEEPS_EVALUATIONS):
+        return ranking, None
     task = task_of(path, full.s, full.piece)
-    return replace(grid, s=full.s[nodes]), TaskSamples(*(None if x is None else x[nodes]
-                                                         for x in task))
+    return ranking, TaskSamples(*(None if x is None else x[nodes] for x in task))
+
+
+#: Steps from a rest node to the nodes ranking_grid adds next to it (triangular numbers).
+_TRIANGULAR = np.cumsum(np.arange(1, 64))
+
+
+def _rest_nodes(grid: Grid) -> list:
+    """(node, +1 or -1) of every rest node: the motion leaves it forward or reaches it."""
+    stops = grid.stops
+    return ([(0, 1), (grid.node_count - 1, -1)] + [(int(k), -1) for k in stops[:, 0]]
+            + [(int(k), 1) for k in stops[:, 1]])
 
 
 def build_branches(robot, path, grid: Grid, names, lone: bool = True, task=None) -> tuple:

@@ -60,17 +60,19 @@ INFEASIBLE_ROUNDS = 4
 INFEASIBLE_SPREAD = 4
 INFEASIBLE_SPLIT = 8
 #: ``auto`` ranks the IK branches on a grid of this many intervals (no refinement, no
-#: trajectory) before it plans the fastest on the requested grid (see :func:`plan_path`).
-#: On the default grid a ranking plan costs about a tenth of a full one.
-RANK_GRID_POINTS = 100
+#: trajectory; its rest ends resolved as on the requested grid, see
+#: ``branch_ranking.ranking_grid``) before it plans the fastest on the requested grid (see
+#: :func:`plan_path`).
+RANK_GRID_POINTS = 50
 #: A branch ranked behind the fastest one planned is planned on the full grid too unless its
 #: ranking time, shrunk by its margin, still exceeds that one's time. The margin is
 #: RANK_ERROR_GAIN times the largest row error between the ranking grid's nodes (the
 #: estimate the refinement uses, see ``planning/accuracy.py``), at least RANK_MARGIN_MIN.
-#: Measured on 394 branch plans of 160 random paths of the default PUMA: the ranking time
-#: exceeds the full-grid time by at most 3.6e-4 (relative) where that error is below 1e-3;
-#: the largest overestimate seen is 7.7 times the row error (18.7 % at a row error of
-#: 0.024), so the margin has no upper cap (a cap of 15 % could drop a faster branch).
+#: Measured by ``benchmarks/bench_rank_margin.py`` (random UR5e pose Beziers, random PUMA
+#: lines and Beziers; every feasible branch's ranking time against its plan on 1000
+#: intervals): the largest overestimate was 0.21 of its margin at 50 intervals on 905 UR5e
+#: branch plans (0.11 on 367 PUMA ones; 0.11 / 0.11 at 100 intervals, 0.37 / 0.30 at 25).
+#: The margin has no upper cap (7.7 times the row error, 18.7 %, was seen on the PUMA).
 RANK_ERROR_GAIN = 10.0
 RANK_MARGIN_MIN = 0.01
 #: ``auto`` plans every branch on the requested grid when it has at most this many times
@@ -79,11 +81,15 @@ RANK_FULL_BELOW = 2.0
 #: On a requested grid of at least this many intervals, a branch behind a planned one is
 #: not refined further once its time on the grid so far, shrunk by a margin of
 #: STOP_ERROR_GAIN times that grid's largest row error (at least RANK_MARGIN_MIN), exceeds
-#: that one's time. On 376 branch plans of 500 random paths (lines and Beziers, 300-1000
-#: intervals) that needed refinement, the unrefined time exceeded the refined one by at
-#: most 0.34 times the row error; at 100 intervals by up to 7.7 times: no stop there.
+#: that one's time. Measured by ``benchmarks/bench_rank_margin.py`` on random PUMA lines and
+#: Beziers at 1000 intervals: the unrefined time exceeded the refined one by up to 1.62
+#: times the row error (5.8 % at an error of 0.036; one of 176 refined branch plans; the
+#: next 1.41x, 2500 further paths at most 0.34x), on 17 refined UR5e branch plans 0.27 of
+#: a margin of 2x; the gain of 4 leaves 2.5x room above the worst (a gain of 2 left 1.2x:
+#: too little for a rule that drops a branch). At 100 intervals the unrefined time exceeds
+#: the refined one by up to 7.7 times the row error: no stop there.
 STOP_GRID_POINTS = 300
-STOP_ERROR_GAIN = 2.0
+STOP_ERROR_GAIN = 4.0
 #: Cycle times closer than this (relative) are a tie, broken by the least joint travel.
 BRANCH_TIE = 1e-9
 
@@ -603,28 +609,30 @@ def _auto_names(robot: RobotModel, options: PlanOptions):
     return names if len(names) > 1 else None
 
 
-def _grid_time(robot, path, options, branch, built=None):
+def _grid_time(robot, path, options, branch, built=None, grid=None):
     """(cycle time, largest row error between nodes) on options' grid, unrefined.
 
-    ``built``: the branch's (JointPath, JointSamples) on that grid, if already built.
+    ``built``: the branch's (JointPath, JointSamples) on that grid, if already built;
+    ``grid``: the grid itself if it is not the path's uniform one (the ranking grid).
     """
     branch_options = replace(options, branch=branch, start_configuration=None)
     build = None if built is None else (lambda *_: built)
     _, _, _, rows, profile = _stages(robot, path, branch_options, {}, refine=False,
-                                     build=build)
+                                     build=build, grid=grid)
     _require_finite(rows, profile)
     return float(profile.cycle_time), float(interval_error(rows, profile).max())
 
 
-def _ranked(robot, path, options, name, grid_points, built=None):
+def _ranked(robot, path, options, name, grid_points, built=None, grid=None):
     """(BranchOutcome, row error): the time on ``grid_points`` intervals, or the refusal.
 
     The row error is the largest estimated deviation of a row between the nodes (the
-    refinement's measure, see ``planning/accuracy.py``), inf when refused.
+    refinement's measure, see ``planning/accuracy.py``), inf when refused. ``grid``: the
+    grid of those intervals, if not the path's uniform one.
     """
     try:
         cycle_time, error = _grid_time(robot, path, replace(options, grid_points=grid_points),
-                                       name, built)
+                                       name, built, grid)
     except TppError as exc:
         return BranchOutcome(name, None, grid_points, error=exc), np.inf
     return BranchOutcome(name, cycle_time, grid_points), error
@@ -709,7 +717,7 @@ def _rank_branches(robot, path, options: PlanOptions, names):
             order.append((0.0, np.inf, name))
             continue
         outcome, row_error = _ranked(robot, path, options, name, RANK_GRID_POINTS,
-                                     built[name])
+                                     built[name], grid)
         outcomes[name] = outcome
         if outcome.cycle_time is not None:
             order.append((outcome.cycle_time, _rank_margin(row_error), name))
@@ -846,16 +854,18 @@ class _Outranked(Exception):
 
 
 def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = True,
-            build=None, admit=None):
+            build=None, admit=None, grid=None):
     """Path, joint path, reduced dynamics and the profile, refined unless told not to.
 
     The joint path is options.branch's (:meth:`JointPath.build`), or ``build``'s (see
     :func:`plan_joint_path`). ``admit(cycle time, largest row error)``, if given, is asked
     before each refinement of a grid whose profile is not yet accurate; where it says no,
     :class:`_Outranked` is raised with that grid's cycle time (``auto`` stops there a branch
-    that cannot be the fastest instead of refining it).
+    that cannot be the fastest instead of refining it). ``grid``: the grid to plan on, if
+    not the path's uniform one of options.grid_points intervals (not cached).
     """
     clock = time.perf_counter()
+    given_grid = grid
 
     def lap(name):
         nonlocal clock
@@ -866,7 +876,7 @@ def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = T
     def build_state():
         path = points if isinstance(points, (Path, PosePath)) else \
             task_path(robot, points, options.orientation)
-        grid = path.grid(options.grid_points)
+        grid = path.grid(options.grid_points) if given_grid is None else given_grid
         lap('path')
         if build is None:
             joint_path, samples = JointPath.build(robot, path, grid.s, options.branch,
@@ -883,9 +893,9 @@ def _stages(robot, points, options: PlanOptions, timings: dict, refine: bool = T
     # A repeated request (same robot, points, grid, branch and orientation) reuses all of
     # that (a path of another kind, such as the approach's joint-space line, is not
     # cached).
-    path, grid, joint_path, samples, m, b, g = plan_cache.initial_state(
-        robot, points, options.grid_points, f'{options.branch}|{options.orientation}',
-        build_state)
+    path, grid, joint_path, samples, m, b, g = build_state() if given_grid is not None else \
+        plan_cache.initial_state(robot, points, options.grid_points,
+                                 f'{options.branch}|{options.orientation}', build_state)
     lap('cache')
     state = _GridState(grid, samples, m, b, g)
     state, rows, profile = _plan_profile_or_refine(robot, joint_path, state, options)
