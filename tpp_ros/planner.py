@@ -71,7 +71,7 @@ RANK_GRID_POINTS = 50
 #: Measured by ``benchmarks/bench_rank_margin.py`` (random UR5e pose Beziers, random PUMA
 #: lines and Beziers; every feasible branch's ranking time against its plan on 1000
 #: intervals): the largest overestimate was 0.21 of its margin at 50 intervals on 905 UR5e
-#: branch plans (0.11 on 367 PUMA ones; 0.11 / 0.11 at 100 intervals, 0.37 / 0.30 at 25).
+#: branch plans (0.11 on 391 PUMA ones; 0.11 / 0.17 at 100 intervals, 0.37 / 0.30 at 25).
 #: The margin has no upper cap (7.7 times the row error, 18.7 %, was seen on the PUMA).
 RANK_ERROR_GAIN = 10.0
 RANK_MARGIN_MIN = 0.01
