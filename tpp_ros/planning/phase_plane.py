@@ -344,12 +344,16 @@ def grid_velocity_curve(poly: IntervalPolygons, mvc: np.ndarray) -> np.ndarray:
 # Integration
 
 
-def _sweep(a, b, cap, x0):
+def _sweep(a, b, cap, x0, stretch_ends=None):
     """Integrate x_k+1 = min(min_h(a[h, k] x_k + b[h, k]), cap[k+1]) from x_0 = x0 to the end.
 
     The steps are maximum acceleration (forward arrays) or maximum deceleration (the backward
     arrays, reversed); where the step would cross ``cap`` the result follows the cap. Returns
-    the values at every node.
+    the values at every node. ``stretch_ends``: nodes (sorted) that no stretch passes, as
+    if each were the end of the grid: the ends of grids laid end to end (the branch
+    ranking's), where a stretch over the whole window would be computed for nothing (the
+    next grid starts afresh from rest), and each grid's stretches are then those of its own
+    sweep.
     """
     K = a.shape[1]
     out = [np.array([x0])]
@@ -373,6 +377,8 @@ def _sweep(a, b, cap, x0):
         vals = a[:, k] * x + b[:, k]
         h = int(vals.argmin())
         W = min(K - k, _WINDOW)
+        if stretch_ends is not None:
+            W = min(W, int(stretch_ends[np.searchsorted(stretch_ends, k, side='right')]) - k)
         # A stretch ends before the first step that does not suit the cumulative product.
         fit = suited[h, k:k + W]
         first_unfit = int(fit.argmin())
@@ -460,14 +466,19 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                            s=s[k])
     X[0] = min(X[0], x_start)
     X[-1] = min(X[-1], x_end)
-    X[np.asarray(rest_nodes, dtype=int)] = 0.0
+    rest_nodes = np.unique(np.asarray(rest_nodes, dtype=int))
+    X[rest_nodes] = 0.0
+    # No stretch of the sweeps passes a rest node (in the backward sweep's reversed order
+    # too) or the grid's end.
+    ends = (np.append(rest_nodes, K), np.append(K - rest_nodes[::-1], K)) \
+        if rest_nodes.size else (None, None)
     # Backward integration with maximum deceleration from the end (on reversed arrays); where
     # it would cross the maximum-velocity curve it follows the curve and leaves it again at
     # the next switching point (tangent, discontinuity or zero-inertia point) it reaches.
-    controllable = _sweep(*_backward_sweep_arrays(poly), X[::-1], X[-1])[::-1]
+    controllable = _sweep(*_backward_sweep_arrays(poly), X[::-1], X[-1], ends[1])[::-1]
     # Forward integration with maximum acceleration, never above that curve: where it meets
     # it, the profile switches from acceleration to deceleration.
-    env = _sweep(poly.fwd_a, poly.fwd_b, controllable, X[0])
+    env = _sweep(poly.fwd_a, poly.fwd_b, controllable, X[0], ends[0])
     # Largest x_k+1 that maximum acceleration reaches from x_k, and largest x_k from which
     # maximum deceleration reaches x_k+1: the accuracy check and the switching points use both.
     fwd_steps = _steps(poly.fwd_a, poly.fwd_b, poly.fwd_lo_b, env[:-1])
