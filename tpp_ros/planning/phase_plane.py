@@ -370,7 +370,7 @@ def _sweep(a, b, cap, x0, stretch_ends=None):
     suited = (a > _SLOPE_RANGE[0]) & (a < _SLOPE_RANGE[1]) & np.isfinite(b)
     while k < K:
         if x >= on_cap[k] and ride[k]:
-            j = leave[np.searchsorted(leave, k)] if leave.size and leave[-1] >= k else K
+            j = leave[leave.searchsorted(k)] if leave.size and leave[-1] >= k else K
             out.append(cap[k + 1:j + 1])
             k, x = j, float(cap[j])
             continue
@@ -378,7 +378,7 @@ def _sweep(a, b, cap, x0, stretch_ends=None):
         h = int(vals.argmin())
         W = min(K - k, _WINDOW)
         if stretch_ends is not None:
-            W = min(W, int(stretch_ends[np.searchsorted(stretch_ends, k, side='right')]) - k)
+            W = min(W, int(stretch_ends[stretch_ends.searchsorted(k, side='right')]) - k)
         # A stretch ends before the first step that does not suit the cumulative product.
         fit = suited[h, k:k + W]
         first_unfit = int(fit.argmin())
@@ -391,14 +391,17 @@ def _sweep(a, b, cap, x0, stretch_ends=None):
             ah, bh = a[h, k:k + W], b[h, k:k + W]
             Pc = ah.cumprod()
             seq = Pc * (x + (bh / Pc).cumsum())
-            # Keep the stretch while the same half-plane stays the binding one.
-            prev = np.concatenate(([x], seq[:-1]))
+            # Keep the stretch while the same half-plane stays the binding one (x before
+            # each step, filled in place: a few numpy calls fewer a stretch).
+            prev = np.empty(W)
+            prev[0], prev[1:] = x, seq[:-1]
             true = np.minimum.reduce(a[:, k:k + W] * prev + b[:, k:k + W])
             off = true < seq - _ON_CURVE_TOL * (np.abs(true) + 1.0)
             i = int(off.argmax())
             if off[i]:
-                seq = np.concatenate((seq[:i], true[i:i + 1]))
+                seq[i] = true[i]
                 W = i + 1
+                seq = seq[:W]
         above = seq > above_cap[k + 1:k + 1 + W]
         i = int(above.argmax())
         if above[i]:
@@ -466,12 +469,13 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
                            s=s[k])
     X[0] = min(X[0], x_start)
     X[-1] = min(X[-1], x_end)
-    rest_nodes = np.unique(np.asarray(rest_nodes, dtype=int))
-    X[rest_nodes] = 0.0
-    # No stretch of the sweeps passes a rest node (in the backward sweep's reversed order
-    # too) or the grid's end.
-    ends = (np.append(rest_nodes, K), np.append(K - rest_nodes[::-1], K)) \
-        if rest_nodes.size else (None, None)
+    ends = (None, None)
+    if len(rest_nodes):
+        rest_nodes = np.unique(np.asarray(rest_nodes, dtype=int))
+        X[rest_nodes] = 0.0
+        # No stretch of the sweeps passes a rest node (in the backward sweep's reversed
+        # order too) or the grid's end.
+        ends = (np.append(rest_nodes, K), np.append(K - rest_nodes[::-1], K))
     # Backward integration with maximum deceleration from the end (on reversed arrays); where
     # it would cross the maximum-velocity curve it follows the curve and leaves it again at
     # the next switching point (tangent, discontinuity or zero-inertia point) it reaches.
