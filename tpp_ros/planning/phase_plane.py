@@ -448,7 +448,8 @@ def time_optimal_profile(rows: ConstraintRows, x_start: float = 0.0, x_end: floa
     one's own steps, to the bit, where the differences of the shifted s would round);
     ``rest_nodes``: nodes inside the grid where the arm is at rest as at a start or end
     from rest (there, their grids' ends): x = 0 there, and only there (a zero velocity cap
-    would also lower the grid-consistent curve next to them).
+    would also lower the grid-consistent curve next to them), and no stretch of the sweeps
+    passes one (see :func:`_sweep`).
     """
     s = rows.s
     K = len(s) - 1
