@@ -7,9 +7,10 @@ intervals, ``branch_ranking.ranking_grid``) and leaves out a branch whose rankin
 shrunk by its margin max(RANK_MARGIN_MIN, RANK_ERROR_GAIN x its largest row error), still
 exceeds a planned branch's time. That is sound only where a ranking time never exceeds the
 branch's time on the requested grid by more than its margin. This script measures it on
-random paths: UR5e pose Beziers (the control poses of bent joint-space curves between random
-configurations around the table's, ``tools/drives_report.bent_curve_poses``) and PUMA lines
-and Beziers (random points in a box): for every branch that plans, its ranking time on each
+random paths: pose Beziers of the UR5e and of the 6-joint PUMA 560 URDF (the control poses of
+bent joint-space curves between random configurations around a nominal pair,
+``tools/drives_report.bent_curve_poses``) and lines and Beziers of the 3-joint PUMA (random
+points in a box): for every branch that plans, its ranking time on each
 ranking grid against its plan on 1000 intervals (refined as any plan). It prints, per
 robot and ranking grid, the largest overestimate as a fraction of its margin (must stay well
 below 1) and how often ``auto`` with that ranking grid did not return the fastest branch.
@@ -39,16 +40,21 @@ from tpp_ros.tools.drives_report import bent_curve_poses, UR5E_WAYPOINTS  # noqa
 GRID = 1000
 
 
+#: The nominal configurations of the 6-joint arms' random paths (the UR5e's of its table).
+WAYPOINTS = {'ur5e': UR5E_WAYPOINTS,
+             'puma560': ([0.2, -0.5, 0.3, 0.3, 0.6, 0.2], [-0.5, -0.8, 0.6, -0.4, 0.9, -0.3])}
+ROBOTS = {'ur5e': load_robot(config_path('ur5e.urdf')),
+          'puma560': load_robot(config_path('puma560.urdf')),
+          'puma': load_robot(default_robot_path())}
+
+
 def random_points(robot_name, rng, k):
-    """Control points (PUMA) or poses (UR5e) of one random path."""
+    """Control points (3-joint PUMA) or poses (6-joint arms) of one random path."""
     if robot_name == 'puma':
         return rng.uniform([-0.7, -0.7, -0.2], [0.7, 0.7, 0.8], (2 if k % 2 else 4, 3))
-    q0 = np.array(UR5E_WAYPOINTS[0]) + rng.uniform(-0.8, 0.8, 6)
-    q1 = np.array(UR5E_WAYPOINTS[1]) + rng.uniform(-0.8, 0.8, 6)
-    return bent_curve_poses(ROBOTS['ur5e'], q0, q1)
-
-
-ROBOTS = {'ur5e': load_robot(config_path('ur5e.urdf')), 'puma': load_robot(default_robot_path())}
+    q0 = np.array(WAYPOINTS[robot_name][0]) + rng.uniform(-0.8, 0.8, 6)
+    q1 = np.array(WAYPOINTS[robot_name][1]) + rng.uniform(-0.8, 0.8, 6)
+    return bent_curve_poses(ROBOTS[robot_name], q0, q1)
 
 
 def measure(robot_name, paths, grids, seed):
@@ -110,17 +116,20 @@ def measure(robot_name, paths, grids, seed):
 
 
 def main(argv=None) -> int:
-    """Measure on both robots."""
+    """Measure on the robots asked for."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--paths', type=int, default=150)
     parser.add_argument('--grids', type=int, nargs='+', default=[25, 50, 100])
     parser.add_argument('--seed', type=int, default=2)
+    parser.add_argument('--robots', nargs='+', default=['ur5e', 'puma560', 'puma'],
+                        choices=sorted(ROBOTS))
     args = parser.parse_args(argv)
     print(f'ranking margin max({planner.RANK_MARGIN_MIN}, {planner.RANK_ERROR_GAIN} x row '
           f'error); early stop margin max({planner.RANK_MARGIN_MIN}, '
           f'{planner.STOP_ERROR_GAIN} x row error); requested grid {GRID}')
-    measure('ur5e', args.paths, args.grids, args.seed)
-    measure('puma', 7 * args.paths, args.grids, args.seed + 1)
+    for k, name in enumerate(args.robots):
+        # The 3-joint PUMA: more paths (most random points leave one branch in its limits).
+        measure(name, (7 if name == 'puma' else 1) * args.paths, args.grids, args.seed + k)
     return 0
 
 

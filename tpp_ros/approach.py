@@ -34,7 +34,7 @@ from tpp_ros.errors import ErrorKind, TppError
 from tpp_ros.joint_path import branch_names, JointPath, JointSamples
 from tpp_ros.path import Path
 from tpp_ros.planner import branches_refused, Plan, plan_branch, plan_joint_path, \
-    PlanOptions, torque_ratio
+    PlanOptions, RANK_GRID_POINTS, torque_ratio
 from tpp_ros.robot.model import RobotModel
 from tpp_ros.sampling import Trajectory
 
@@ -45,9 +45,6 @@ APPROACH_BRANCH = 'joint_line'
 MIN_APPROACH = 1e-9
 #: Rounding slack of the joint-limit check of the start configuration (rad or m).
 _LIMIT_SLACK = 1e-9
-#: Intervals of the grid on which each branch's joint path is built to find its start
-#: configuration (and why a branch cannot follow the path).
-START_GRID_POINTS = 100
 
 
 class JointLine(Path):
@@ -247,11 +244,11 @@ class BranchStart:
 def branch_starts(robot: RobotModel, path: Path) -> list:
     """Return a :class:`BranchStart` per branch of :func:`branch_names`.
 
-    The joint path is built on START_GRID_POINTS intervals (its start configuration does not
+    The joint path is built on RANK_GRID_POINTS intervals (its start configuration does not
     depend on the grid) with :meth:`JointPath.build`, so a branch that cannot follow the path
     (unreachable, discontinuous, outside the limits) says why here.
     """
-    grid = path.grid(START_GRID_POINTS)
+    grid = path.grid(RANK_GRID_POINTS)
     out = []
     for name in branch_names(robot):
         try:

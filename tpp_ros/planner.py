@@ -62,17 +62,21 @@ INFEASIBLE_SPLIT = 8
 #: ``auto`` ranks the IK branches on a grid of this many intervals (no refinement, no
 #: trajectory; its rest ends resolved as on the requested grid, see
 #: ``branch_ranking.ranking_grid``) before it plans the fastest on the requested grid (see
-#: :func:`plan_path`).
-RANK_GRID_POINTS = 50
+#: :func:`plan_path`). Not coarser: at 50 and 25 intervals a ranking time exceeded the
+#: branch's time by up to 1.9 and 8.8 times its margin (below; a torque-limited dip of the
+#: maximum-velocity curve between the coarse nodes), at 100 by at most 0.29 times.
+RANK_GRID_POINTS = 100
 #: A branch ranked behind the fastest one planned is planned on the full grid too unless its
 #: ranking time, shrunk by its margin, still exceeds that one's time. The margin is
 #: RANK_ERROR_GAIN times the largest row error between the ranking grid's nodes (the
 #: estimate the refinement uses, see ``planning/accuracy.py``), at least RANK_MARGIN_MIN.
-#: Measured by ``benchmarks/bench_rank_margin.py`` (random UR5e pose Beziers, random PUMA
-#: lines and Beziers; every feasible branch's ranking time against its plan on 1000
-#: intervals): the largest overestimate was 0.21 of its margin at 50 intervals on 905 UR5e
-#: branch plans (0.11 on 391 PUMA ones; 0.11 / 0.17 at 100 intervals, 0.37 / 0.30 at 25).
-#: The margin has no upper cap (7.7 times the row error, 18.7 %, was seen on the PUMA).
+#: Measured by ``benchmarks/bench_rank_margin.py`` (random pose Beziers of the UR5e and the
+#: 6-joint PUMA URDF, random lines and Beziers of the 3-joint PUMA; every branch's ranking
+#: time against its plan on 1000 intervals): the largest overestimate at 100 intervals was
+#: 0.11 of its margin on 909 UR5e branch plans (0.10 on 1271 more), 0.20 on 189 6-joint
+#: PUMA ones (0.29 on 271 more), 0.13 on 378 3-joint PUMA ones. Where the row error is
+#: small the minimum carries it (overestimates up to 66 times the row error, below 0.1 %);
+#: the margin has no upper cap (7.7 times the row error, 18.7 %, was seen on the PUMA).
 RANK_ERROR_GAIN = 10.0
 RANK_MARGIN_MIN = 0.01
 #: ``auto`` plans every branch on the requested grid when it has at most this many times
@@ -81,13 +85,13 @@ RANK_FULL_BELOW = 2.0
 #: On a requested grid of at least this many intervals, a branch behind a planned one is
 #: not refined further once its time on the grid so far, shrunk by a margin of
 #: STOP_ERROR_GAIN times that grid's largest row error (at least RANK_MARGIN_MIN), exceeds
-#: that one's time. Measured by ``benchmarks/bench_rank_margin.py`` on random PUMA lines and
-#: Beziers at 1000 intervals: the unrefined time exceeded the refined one by up to 1.62
-#: times the row error (5.8 % at an error of 0.036; one of 176 refined branch plans; the
-#: next 1.41x, 2500 further paths at most 0.34x), on 17 refined UR5e branch plans 0.27 of
-#: a margin of 2x; the gain of 4 leaves 2.5x room above the worst (a gain of 2 left 1.2x:
-#: too little for a rule that drops a branch). At 100 intervals the unrefined time exceeds
-#: the refined one by up to 7.7 times the row error: no stop there.
+#: that one's time. Measured by ``benchmarks/bench_rank_margin.py`` at 1000 intervals: on
+#: the 3-joint PUMA the unrefined time exceeded the refined one by up to 1.62 times the row
+#: error (5.8 % at an error of 0.036, one of 176 refined branch plans; the next 1.41x, 2500
+#: further paths at most 0.34x); on the UR5e by at most 0.57 % where the row error was
+#: below 1e-3 (the minimum carries it). The gain of 4 leaves 2.5x room above the worst (a
+#: gain of 2 left 1.2x: too little for a rule that drops a branch). At 100 intervals the
+#: unrefined time exceeds the refined one by up to 7.7 times the row error: no stop there.
 STOP_GRID_POINTS = 300
 STOP_ERROR_GAIN = 4.0
 #: Cycle times closer than this (relative) are a tie, broken by the least joint travel.
