@@ -277,17 +277,33 @@ def _exp_factor(w):
 # the derivative (value, d/du, d2/du2); a vector jet (3, 3, ...); a scalar jet (3, ...).
 
 def _left_times(left):
-    """Return times(orders, x) = a[:, orders] x for L(a) (4, 4, 3, ...) of a jet a."""
+    """Return times(orders, x) = a[:, orders] x for L(a) (4, 4, 3, ...) of a jet a.
+
+    ``orders`` indexes the jet's axis 1 (a slice, or a tuple such as ``(0, None)`` that also
+    inserts an axis for broadcasting against x).
+    """
     def times(orders, x):
-        return _apply_left(left[:, :, orders], x)
+        return _apply_left(left[(slice(None), slice(None)) + np.index_exp[orders]], x)
     return times
 
 
 def _component_times(a):
     """Return times(orders, x) = a[:, orders] x, component by component, for a jet a."""
     def times(orders, x):
-        return _mul_components(a[:, orders], x)
+        return _mul_components(a[(slice(None),) + np.index_exp[orders]], x)
     return times
+
+
+def _jet_products(a):
+    """Return times, conj_times: ``times(orders, x) = a[:, orders] x``, the same with a*.
+
+    For few numbers L(a) is formed once for both: L(a*) = L(a)^T exactly (a_w 1 plus an
+    antisymmetric part linear in a's vector).
+    """
+    if a.size <= _LEFT_MAX:
+        left = _left(a)
+        return _left_times(left), _left_times(np.swapaxes(left, 0, 1))
+    return _component_times(a), _component_times(a * _CONJ.reshape((4,) + (1,) * (a.ndim - 1)))
 
 
 def _leibniz(times, b):
@@ -342,32 +358,32 @@ def _jet_exp(v):
     return out
 
 
-def _jet_slerp(a, b, u):
-    """Jet of SLERP(a(u), b(u), u) = a exp(u log(a* b)) for quaternion jets a, b (4, 3, m, N).
+def _jet_exp_of_u_times(log, u):
+    """Jet of exp(u L) for the jet of L = log(a* b) (3, 3, ...); t = u is the jet (u, 1, 0).
 
-    With t = u (jet (u, 1, 0)): ``(t L)' = L + u L'`` and ``(t L)'' = 2 L' + u L''``.
+    ``(t L)' = L + u L'`` and ``(t L)'' = 2 L' + u L''``.
     """
-    if a.size <= _LEFT_MAX:
-        # L(a*) = L(a)^T exactly (a_w 1 plus an antisymmetric part linear in a's vector):
-        # one L for both products.
-        left = _left(a)
-        times, conj_times = _left_times(left), _left_times(np.swapaxes(left, 0, 1))
-    else:
-        times, conj_times = _component_times(a), _component_times(a * _CONJ[:, None, None, None])
-    log = _jet_log(_leibniz(conj_times, b))
     v = np.empty(log.shape)
     np.multiply(u, log[:, 0], out=v[:, 0])
     np.add(log[:, 0], u * log[:, 1], out=v[:, 1])
     np.add(2.0 * log[:, 1], u * log[:, 2], out=v[:, 2])
-    return _leibniz(times, _jet_exp(v))
+    return _jet_exp(v)
 
 
-def _constant_slerp_jet(q0, q1, u):
-    """Jet (4, 3, m, N) of SLERP(q0, q1, u) for unit quaternions q0, q1 not depending on u.
+def _jet_slerp(a, b, u):
+    """Jet of SLERP(a(u), b(u), u) = a exp(u log(a* b)) for quaternion jets a, b (4, 3, m, N)."""
+    times, conj_times = _jet_products(a)
+    return _leibniz(times, _jet_exp_of_u_times(_jet_log(_leibniz(conj_times, b)), u))
 
-    q0, q1 are (m, 4) (one curve) or (m, N, 4) (a curve per sample); u is (N,). With
-    L = log(q0* q1), q = q0 exp(u L) and, as exp(u L) commutes with L, ``q_u = q L`` and
-    ``q_uu = q L L = -|L|^2 q``.
+
+def _constant_slerps(q0, q1, u):
+    """Return a, a_u (4, 2, m, N) of a = SLERP(q0, q1, u), and the half angles |L| (m, N or 1).
+
+    q0, q1 are unit quaternions (m, 4) (one curve) or (m, N, 4) (a curve per sample) not
+    depending on u; u is (N,). With L = log(q0* q1), a = q0 exp(u L), and exp(u L) commutes
+    with L: ``a_u = q0 exp(u L) L`` and ``a_uu = a L L = -|L|^2 a``, the closed forms
+    ``exp(u L) = (sin(u |L|)/|L| L, cos(u |L|))`` and ``exp(u L) L = (cos(u |L|) L,
+    -|L| sin(u |L|))``.
     """
     log = np.moveaxis(quaternion_log(multiply(conjugate(q0), q1)), -1, 0)   # (3, m[, N])
     q0 = np.moveaxis(q0, -1, 0)
@@ -375,15 +391,41 @@ def _constant_slerp_jet(q0, q1, u):
         log, q0 = log[..., None], q0[..., None]
     half = np.sqrt(np.sum(log * log, axis=0))                      # (m, N or 1) half angle
     angle = half * u                                               # (m, N)
-    # sin(u |L|)/|L| = u sinc(u |L| / pi) with numpy's normalised sinc: no division by 0.
-    e = np.concatenate([(u * np.sinc(angle / np.pi)) * log, np.cos(angle)[None]], axis=0)
-    q = _mul(q0, e)
-    pure = np.concatenate([log, np.zeros_like(log[:1])], axis=0)
-    jet = np.empty((4, 3) + q.shape[1:])
-    jet[:, 0] = q
-    jet[:, 1] = _mul(q, pure)
-    np.multiply(-(half ** 2), q, out=jet[:, 2])
-    return jet
+    sin, cos = np.sin(angle), np.cos(angle)
+    e = np.empty((4, 2) + angle.shape)
+    # Where |L| = 0, L = 0 too: any finite factor of it (here sin 0 / 1) gives exp's 0 vector.
+    np.multiply(sin / np.where(half > 0.0, half, 1.0), log, out=e[:3, 0])
+    e[3, 0] = cos
+    np.multiply(cos, log, out=e[:3, 1])
+    np.multiply(-half, sin, out=e[3, 1])
+    return _mul(q0[:, None], e), half
+
+
+def _slerps_of_constant_slerps(level, half, u):
+    """Jets (4, 3, m - 1, N) of SLERP(a_j, a_j+1, u) for the level-0 SLERPs a_j.
+
+    ``level`` (4, 2, m, N) and ``half`` (m, N or 1) as :func:`_constant_slerps`. As
+    ``a_j'' = -|L_j|^2 a_j``, Leibniz's rule needs no product with a second derivative: with
+    A = a_j, B = a_j+1, ``r = A* B``, ``r_u = A_u* B + A* B_u``,
+    ``r_uu = 2 A_u* B_u - (|L_A|^2 + |L_B|^2) r``, and for the SLERP ``A e`` with
+    e = exp(u log r): ``(A e)_u = A_u e + A e_u``, ``(A e)_uu = A e_uu + 2 A_u e_u - |L_A|^2 A e``.
+    """
+    times, conj_times = _jet_products(level[:, :, :-1])
+    squares = half * half
+    square_a, square_b = squares[:-1], squares[1:]
+    pairs = conj_times((slice(0, 2), None), level[:, None, :, 1:])  # (4, A order, B order, ...)
+    r = np.empty((4, 3) + pairs.shape[3:])
+    r[:, 0] = pairs[:, 0, 0]
+    np.add(pairs[:, 1, 0], pairs[:, 0, 1], out=r[:, 1])
+    np.multiply(2.0, pairs[:, 1, 1], out=r[:, 2])
+    r[:, 2] -= (square_a + square_b) * r[:, 0]
+    e = _jet_exp_of_u_times(_jet_log(r), u)
+    out = times((0, None), e)
+    once = times((1, None), e[:, :2])
+    out[:, 1] += once[:, 0]
+    out[:, 2] += 2.0 * once[:, 1]
+    out[:, 2] -= square_a * out[:, 0]
+    return out
 
 
 def curve_rates(controls, u):
@@ -402,9 +444,19 @@ def curve_rates(controls, u):
 
 
 def _curve_jet(controls, u):
-    """Return the jet (4, 3, N) of q by de Casteljau's construction (level 0 in closed form)."""
+    """Return the jet (4, 3, N) of q by de Casteljau's construction (levels 0, 1 by their forms).
+
+    Level 0 in closed form (:func:`_constant_slerps`), level 1 from it
+    (:func:`_slerps_of_constant_slerps`), further levels by :func:`_jet_slerp`.
+    """
     c = controls if controls.ndim == 2 else np.moveaxis(controls, 1, 0)     # (k[, N], 4)
-    level = _constant_slerp_jet(c[:-1], c[1:], u)
+    level, half = _constant_slerps(c[:-1], c[1:], u)
+    if level.shape[2] == 1:                                # SLERP: q_uu = -|L|^2 q
+        jet = np.empty((4, 3) + level.shape[3:])
+        jet[:, :2] = level[:, :, 0]
+        np.multiply(-(half[0] * half[0]), level[:, 0, 0], out=jet[:, 2])
+        return jet
+    level = _slerps_of_constant_slerps(level, half, u)
     while level.shape[2] > 1:
         level = _jet_slerp(level[:, :, :-1], level[:, :, 1:], u)
     return level[:, :, 0]
