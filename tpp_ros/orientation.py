@@ -436,11 +436,17 @@ def curve_rates(controls, u):
     in [0, 1]. ``omega_u = vec(2 q_u q*)`` and ``alpha_u = vec(2 q_uu q*)`` in rad per unit u,
     base frame (see the module docstring for why the second has no ``q_u q_u*`` term).
     """
+    q, omega_u, alpha_u = curve_rates_by_component(controls, u)
+    return q.T, omega_u.T, alpha_u.T
+
+
+def curve_rates_by_component(controls, u):
+    """Return q (4, N), omega_u (3, N), alpha_u (3, N): :func:`curve_rates` component first."""
     u = np.atleast_1d(np.asarray(u, dtype=float))
     jet = _curve_jet(np.asarray(controls, dtype=float), u)
     q = jet[:, 0]
     rates = 2.0 * _mul(jet[:, 1:], (q * _CONJ[:, None])[:, None])
-    return q.T, rates[:3, 0].T, rates[:3, 1].T
+    return q, rates[:3, 0], rates[:3, 1]
 
 
 def _curve_jet(controls, u):

@@ -64,8 +64,8 @@ from typing import NamedTuple
 import numpy as np
 
 from tpp_ros.errors import TppError
-from tpp_ros.orientation import (curve_rates, normalize_quaternions, OrientationCurve,
-                                 quaternion_to_matrix)
+from tpp_ros.orientation import (curve_rates_by_component, normalize_quaternions,
+                                 OrientationCurve, quaternion_to_matrix)
 from tpp_ros.path import BEZIER_BASIS, BezierPath, CompositePath, LinePath, Path
 
 #: rho (m/rad): s advances rho per radian turned on a pure-reorientation piece (module docstring).
@@ -327,36 +327,50 @@ def _evaluate(pieces, idx, s, controls, coeff, rotating, lengths, rho) -> PoseEv
         for k in np.unique(idx):
             sel = idx == k
             u[sel] = pieces[k].parameter(s[sel])
-    q, omega_u, alpha_u = curve_rates(controls, u)
-    uu = u[:, None]
-    c0, c1, c2, c3 = coeff[:, 0], coeff[:, 1], coeff[:, 2], coeff[:, 3]
-    p = c0 + uu * (c1 + uu * (c2 + uu * c3))
-    p_u = c1 + uu * (2.0 * c2 + uu * 3.0 * c3)
-    p_uu = 2.0 * c2 + uu * 6.0 * c3
-    rot = rotating[:, None]
-    m_u = np.where(rot, rho * omega_u, p_u)
-    m_uu = np.where(rot, rho * alpha_u, p_uu)
-    speed = np.sqrt(np.einsum('ni,ni->n', m_u, m_u))
+    # Component first (3, N): every product below runs along the N samples (on (N, 3) rows
+    # numpy's inner loops would be 3 long).
+    q, omega_u, alpha_u = curve_rates_by_component(controls, u)
+    c0, c1, c2, c3 = np.moveaxis(coeff, 0, -1)                     # each (3, 1 or N)
+    p = c0 + u * (c1 + u * (c2 + u * c3))
+    p_u = c1 + u * (2.0 * c2 + u * 3.0 * c3)
+    p_uu = 2.0 * c2 + u * 6.0 * c3
+    if rotating.any():
+        m_u = np.where(rotating, rho * omega_u, p_u)
+        m_uu = np.where(rotating, rho * alpha_u, p_uu)
+    else:
+        m_u, m_uu = p_u, p_uu
+    speed = np.sqrt(_dot(m_u, m_u))
     tiny = speed < _TINY_SPEED * np.maximum(lengths, 1.0)
-    safe = np.where(tiny, 1.0, speed)
-    u_s = 1.0 / safe
-    u_ss = -np.einsum('ni,ni->n', m_u, m_uu) * u_s ** 4
-    p_s = p_u * u_s[:, None]                          # zero on a reorientation (p_u = 0)
-    p_ss = (p_uu - np.einsum('ni,ni->n', p_uu, p_s)[:, None] * p_s) * (u_s ** 2)[:, None]
-    omega_s = omega_u * u_s[:, None]
-    d_omega_s = alpha_u * (u_s ** 2)[:, None] + omega_u * u_ss[:, None]
+    u_s = 1.0 / np.where(tiny, 1.0, speed)
+    u_s2 = u_s * u_s
+    u_ss = -_dot(m_u, m_uu) * (u_s2 * u_s2)
+    p_s = p_u * u_s                                   # zero on a reorientation (p_u = 0)
+    p_ss = (p_uu - _dot(p_uu, p_s) * p_s) * u_s2
+    omega_s = omega_u * u_s
+    d_omega_s = alpha_u * u_s2 + omega_u * u_ss
     if tiny.any():
         which = np.zeros(len(s), dtype=int) if idx is None else idx
         for k in np.unique(which[tiny]):
             sel = tiny & (which == k)
             if pieces[k].position is not None:
-                _, p_s[sel], p_ss[sel] = pieces[k].position.evaluate(s[sel])
-        curv = np.linalg.norm(m_uu[tiny], axis=-1, keepdims=True)
-        sign = np.where(u[tiny] > 0.5, -1.0, 1.0)[:, None]
-        omega_s[tiny] = sign * alpha_u[tiny] / np.where(curv > 0.0, curv, 1.0)
-        d_omega_s[tiny] = 0.0
-    return PoseEvaluation(p, q, np.concatenate([p_s, omega_s], axis=1),
-                          np.concatenate([p_ss, d_omega_s], axis=1))
+                _, p_s_k, p_ss_k = pieces[k].position.evaluate(s[sel])
+                p_s[:, sel], p_ss[:, sel] = p_s_k.T, p_ss_k.T
+        curv = np.sqrt(_dot(m_uu[:, tiny], m_uu[:, tiny]))
+        sign = np.where(u[tiny] > 0.5, -1.0, 1.0)
+        omega_s[:, tiny] = sign * alpha_u[:, tiny] / np.where(curv > 0.0, curv, 1.0)
+        d_omega_s[:, tiny] = 0.0
+    x_s, x_ss = np.empty((len(s), 6)), np.empty((len(s), 6))
+    x_s[:, :3], x_s[:, 3:] = p_s.T, omega_s.T
+    x_ss[:, :3], x_ss[:, 3:] = p_ss.T, d_omega_s.T
+    return PoseEvaluation(np.ascontiguousarray(p.T), q.T, x_s, x_ss)
+
+
+def _dot(a, b):
+    """Return the dot products (N,) of vectors stored component first, (3, N)."""
+    out = a[0] * b[0]
+    out += a[1] * b[1]
+    out += a[2] * b[2]
+    return out
 
 
 class PosePath:
