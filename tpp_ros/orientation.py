@@ -82,13 +82,15 @@ def _derivative_rows(coeff) -> np.ndarray:
     return rows
 
 
-#: The two series as :func:`_derivative_rows`.
-_EXP_ROWS = _derivative_rows(_EXP_SERIES)
+#: The two series as :func:`_derivative_rows`; exp's with a fourth row, the series of
+#: g(w) = cos(sqrt w) = sum_n (-1)^n w^n / (2n)! (9 terms: below 1e-21 for w < _EXP_SWITCH).
+_EXP_ROWS = np.vstack([_derivative_rows(_EXP_SERIES),
+                       [(-1.0) ** n / math.factorial(2 * n) for n in range(9)]])
 _LOG_ROWS = _derivative_rows(_LOG_SERIES)
 
 
 def _series_jet(rows, x):
-    """Return P(x), P'(x), P''(x) of a power series given as :func:`_derivative_rows`.
+    """Return P(x), P'(x), P''(x) (and any further rows) of a series as :func:`_derivative_rows`.
 
     The powers x^0..x^n-1 (one product each; ``np.cumprod`` along the first axis is several
     times slower), then one matrix product for all three (the series are used where x is
@@ -101,7 +103,7 @@ def _series_jet(rows, x):
     powers[1] = x
     for k in range(2, len(powers)):
         np.multiply(powers[k - 1], x, out=powers[k])
-    return (rows @ powers.reshape(rows.shape[1], -1)).reshape((3,) + x.shape)
+    return (rows @ powers.reshape(rows.shape[1], -1)).reshape((len(rows),) + x.shape)
 
 
 def _hamilton_matrix() -> np.ndarray:
@@ -257,20 +259,24 @@ def _log_factor(c):
     return np.where(small, ser, k), np.where(small, -ser_e, k_c), np.where(small, ser_ee, k_cc)
 
 
-def _exp_factor(w):
-    """Return f(w) = sin(sqrt w)/sqrt w and its first two derivatives in w."""
+def _exp_factor(w, with_cos=False):
+    """Return f(w) = sin(sqrt w)/sqrt w and its first two derivatives in w.
+
+    With ``with_cos`` also g(w) = cos(sqrt w): where w is small its series costs a row of the
+    same matrix product, a fraction of np.cos.
+    """
     small = w < _EXP_SWITCH
     if small.all():
-        return _series_jet(_EXP_ROWS, w)
-    t = np.sqrt(np.where(small, 1.0, w))
-    sin, cos = np.sin(t), np.cos(t)
-    f = sin / t
-    f_w = (t * cos - sin) / (2.0 * t ** 3)
-    f_ww = (3.0 * sin - 3.0 * t * cos - t * t * sin) / (4.0 * t ** 5)
-    if not small.any():
-        return f, f_w, f_ww
-    ser, ser_w, ser_ww = _series_jet(_EXP_ROWS, np.where(small, w, 0.0))
-    return np.where(small, ser, f), np.where(small, ser_w, f_w), np.where(small, ser_ww, f_ww)
+        parts = _series_jet(_EXP_ROWS, w)
+    else:
+        t = np.sqrt(np.where(small, 1.0, w))
+        sin, cos = np.sin(t), np.cos(t)
+        parts = (sin / t, (t * cos - sin) / (2.0 * t ** 3),
+                 (3.0 * sin - 3.0 * t * cos - t * t * sin) / (4.0 * t ** 5), cos)
+        if small.any():
+            series = _series_jet(_EXP_ROWS, np.where(small, w, 0.0))
+            parts = [np.where(small, a, b) for a, b in zip(series, parts)]
+    return tuple(parts[:4 if with_cos else 3])
 
 
 # Jets below are stored component first: a quaternion jet is (4, 3, ...), axis 1 the order of
@@ -348,11 +354,11 @@ def _jet_exp(v):
     w0 = (v[:, 0] * v[:, 0]).sum(axis=0)
     w1 = 2.0 * (v[:, 0] * v[:, 1]).sum(axis=0)
     w2 = 2.0 * (v[:, 1] * v[:, 1] + v[:, 0] * v[:, 2]).sum(axis=0)
-    f0, f_w, f_ww = _exp_factor(w0)
+    f0, f_w, f_ww, g0 = _exp_factor(w0, with_cos=True)
     out = np.empty((4,) + v.shape[1:])
     _jet_scale((f0, f_w * w1, f_ww * w1 * w1 + f_w * w2), v, out=out[:3])
     # g(w) = cos(sqrt w): g_w = -f / 2 and g_ww = -f_w / 2.
-    np.cos(np.sqrt(w0), out=out[3, 0])
+    out[3, 0] = g0
     np.multiply(-0.5 * f0, w1, out=out[3, 1])
     np.multiply(-0.5, f_w * w1 * w1 + f0 * w2, out=out[3, 2])
     return out
@@ -377,41 +383,47 @@ def _jet_slerp(a, b, u):
 
 
 def _constant_slerps(q0, q1, u):
-    """Return a, a_u (4, 2, m, N) of a = SLERP(q0, q1, u), and the half angles |L| (m, N or 1).
+    """Return a, a_u (4, 2, m, N) of a = SLERP(q0, q1, u), and |L|^2 (m, N or 1).
 
     q0, q1 are unit quaternions (m, 4) (one curve) or (m, N, 4) (a curve per sample) not
     depending on u; u is (N,). With L = log(q0* q1), a = q0 exp(u L), and exp(u L) commutes
-    with L: ``a_u = q0 exp(u L) L`` and ``a_uu = a L L = -|L|^2 a``, the closed forms
-    ``exp(u L) = (sin(u |L|)/|L| L, cos(u |L|))`` and ``exp(u L) L = (cos(u |L|) L,
-    -|L| sin(u |L|))``.
+    with L: ``a_u = q0 exp(u L) L`` and ``a_uu = a L L = -|L|^2 a``. In closed form, with
+    w = u^2 |L|^2 and f, g of :func:`_exp_factor`: ``exp(u L) = (u f(w) L, g(w))`` and
+    ``exp(u L) L = (g(w) L, -|L|^2 u f(w))`` (u f(w) = sin(u |L|)/|L|, g(w) = cos(u |L|)).
     """
+    one_curve = q0.ndim == 2
     log = np.moveaxis(quaternion_log(multiply(conjugate(q0), q1)), -1, 0)   # (3, m[, N])
     q0 = np.moveaxis(q0, -1, 0)
-    if log.ndim == 2:
+    if one_curve:
         log, q0 = log[..., None], q0[..., None]
-    half = np.sqrt(np.sum(log * log, axis=0))                      # (m, N or 1) half angle
-    angle = half * u                                               # (m, N)
-    sin, cos = np.sin(angle), np.cos(angle)
-    e = np.empty((4, 2) + angle.shape)
-    # Where |L| = 0, L = 0 too: any finite factor of it (here sin 0 / 1) gives exp's 0 vector.
-    np.multiply(sin / np.where(half > 0.0, half, 1.0), log, out=e[:3, 0])
-    e[3, 0] = cos
-    np.multiply(cos, log, out=e[:3, 1])
-    np.multiply(-half, sin, out=e[3, 1])
-    return _mul(q0[:, None], e), half
+    squares = np.sum(log * log, axis=0)                            # (m, N or 1)
+    f, _, _, g = _exp_factor(squares * (u * u), with_cos=True)     # (m, N)
+    sin_over = u * f
+    m, n = f.shape
+    # Stored curve by curve (m, 4, 2, N), so that one curve's product is one matrix product.
+    stored = np.empty((m, 4, 2, n))
+    e = stored.transpose(1, 2, 0, 3)
+    np.multiply(sin_over, log, out=e[:3, 0])
+    e[3, 0] = g
+    np.multiply(g, log, out=e[:3, 1])
+    np.multiply(-squares, sin_over, out=e[3, 1])
+    if not one_curve:
+        return _mul(q0[:, None], e), squares
+    left = np.moveaxis(_left(q0[..., 0]), -1, 0)                   # (m, 4, 4): L(q0) per curve
+    a = (left @ stored.reshape(m, 4, 2 * n)).reshape(m, 4, 2, n)
+    return np.ascontiguousarray(a.transpose(1, 2, 0, 3)), squares   # contiguous for level 1
 
 
-def _slerps_of_constant_slerps(level, half, u):
+def _slerps_of_constant_slerps(level, squares, u):
     """Jets (4, 3, m - 1, N) of SLERP(a_j, a_j+1, u) for the level-0 SLERPs a_j.
 
-    ``level`` (4, 2, m, N) and ``half`` (m, N or 1) as :func:`_constant_slerps`. As
+    ``level`` (4, 2, m, N) and ``squares`` |L_j|^2 (m, N or 1) as :func:`_constant_slerps`. As
     ``a_j'' = -|L_j|^2 a_j``, Leibniz's rule needs no product with a second derivative: with
     A = a_j, B = a_j+1, ``r = A* B``, ``r_u = A_u* B + A* B_u``,
     ``r_uu = 2 A_u* B_u - (|L_A|^2 + |L_B|^2) r``, and for the SLERP ``A e`` with
     e = exp(u log r): ``(A e)_u = A_u e + A e_u``, ``(A e)_uu = A e_uu + 2 A_u e_u - |L_A|^2 A e``.
     """
     times, conj_times = _jet_products(level[:, :, :-1])
-    squares = half * half
     square_a, square_b = squares[:-1], squares[1:]
     pairs = conj_times((slice(0, 2), None), level[:, None, :, 1:])  # (4, A order, B order, ...)
     r = np.empty((4, 3) + pairs.shape[3:])
@@ -456,13 +468,13 @@ def _curve_jet(controls, u):
     (:func:`_slerps_of_constant_slerps`), further levels by :func:`_jet_slerp`.
     """
     c = controls if controls.ndim == 2 else np.moveaxis(controls, 1, 0)     # (k[, N], 4)
-    level, half = _constant_slerps(c[:-1], c[1:], u)
+    level, squares = _constant_slerps(c[:-1], c[1:], u)
     if level.shape[2] == 1:                                # SLERP: q_uu = -|L|^2 q
         jet = np.empty((4, 3) + level.shape[3:])
         jet[:, :2] = level[:, :, 0]
-        np.multiply(-(half[0] * half[0]), level[:, 0, 0], out=jet[:, 2])
+        np.multiply(-squares[0], level[:, 0, 0], out=jet[:, 2])
         return jet
-    level = _slerps_of_constant_slerps(level, half, u)
+    level = _slerps_of_constant_slerps(level, squares, u)
     while level.shape[2] > 1:
         level = _jet_slerp(level[:, :, :-1], level[:, :, 1:], u)
     return level[:, :, 0]
