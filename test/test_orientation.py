@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from tpp_ros import paper
 from tpp_ros.errors import TppError
 from tpp_ros.orientation import (_exp_factor, _EXP_SWITCH, _log_factor, _LOG_SWITCH,
-                                 normalize_quaternions, OrientationCurve)
+                                 curve_rates, normalize_quaternions, OrientationCurve)
 from tpp_ros.path import path_from_points
 from tpp_ros.task_path import (CORNER_CHORD, parse_poses, pose_path_from_poses,
                                ROTATION_LENGTH_SCALE)
@@ -146,6 +146,21 @@ def test_many_samples_and_few_give_the_same_rates(seed):
             # the same to rounding: a few units in the last place of the largest value
             np.testing.assert_allclose(big[part], small, rtol=0,
                                        atol=1e-13 * np.abs(big).max())
+
+
+@pytest.mark.parametrize('seed, spread', [(0, None), (1, None), (2, 0.4), (3, 1e-3)])
+def test_one_curve_and_a_curve_per_sample_give_the_same_rates(seed, spread):
+    """One curve's controls take their own level 1, the same controls per sample the general.
+
+    They agree to rounding: a few units in the last place of the rates or of the unit
+    quaternions they come from (small rates carry the products' absolute rounding).
+    """
+    controls = normalize_quaternions(_quats(4, seed, spread))
+    u = np.linspace(0.0, 1.0, 201)
+    for one, per_sample in zip(curve_rates(controls, u),
+                               curve_rates(np.broadcast_to(controls, (len(u), 4, 4)), u)):
+        np.testing.assert_allclose(one, per_sample, rtol=0,
+                                   atol=1e-14 * max(np.abs(one).max(), 1.0))
 
 
 def test_half_turns_between_neighbours():

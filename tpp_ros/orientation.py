@@ -440,6 +440,53 @@ def _slerps_of_constant_slerps(level, squares, u):
     return out
 
 
+def _one_curve_level_one(controls, u):
+    """Jets (4, 3, k - 2, N) of de Casteljau's level 1 for one curve's controls (k, 4).
+
+    The controls do not depend on u, so the level-0 SLERPs a_j = q_j exp(u L_j) make the
+    jets of level 1 linear in two per-node values with per-curve 4x4 matrices (one matrix
+    product each): with A = a_j, B = a_j+1 and L_j pure, ``r = A* B`` has
+    ``r_u = -L_j r + r L_j+1`` and ``r_uu = -(|L_j|^2 + |L_j+1|^2) r - 2 L_j r L_j+1``; with
+    e = exp(u log r), ``A e`` has the jet A (e, L_j e + e_u, -|L_j|^2 e + 2 L_j e_u + e_uu)
+    (A_u = A L_j, A_uu = -|L_j|^2 A).
+    """
+    control_left = _left(controls[:-1].T)                                     # (4, 4, m)
+    # L_j = log(q_j* q_j+1) = atan2(|x|, c) x/|x| for q_j* q_j+1 = (x, c): accurate at any
+    # angle, so these few values need no series.
+    r = _apply_left(np.swapaxes(control_left, 0, 1), controls[1:].T)
+    norm = np.sqrt(np.sum(r[:3] * r[:3], axis=0))
+    log = (r[:3] * (np.arctan2(norm, r[3]) / np.where(norm > 0.0, norm, 1.0))).T  # (m, 3)
+    squares = np.sum(log * log, axis=1)                                       # (m,)
+    f, _, _, g = _exp_factor(squares[:, None] * (u * u), with_cos=True)       # (m, N)
+    m, n = f.shape
+    e = np.empty((m, 4, n))                                  # exp(u L_j), as _constant_slerps
+    np.multiply((u * f)[:, None], log[:, :, None], out=e[:, :3])
+    e[:, 3] = g
+    level = np.moveaxis(control_left, -1, 0) @ e                              # (m, 4, N)
+    level = np.ascontiguousarray(level.transpose(1, 0, 2))[:, None]           # (4, 1, m, N)
+    times, conj_times = _jet_products(level[:, :, :-1])
+    pure = np.zeros((m, 4))
+    pure[:, :3] = log
+    left = np.moveaxis(_left(pure.T), -1, 0)                                  # L(L_j)
+    right = _CONJ[:, None] * np.swapaxes(left, 1, 2) * _CONJ                  # R(L_j) = C L^T C
+    eye = np.broadcast_to(np.eye(4), (m - 1, 4, 4))
+    rows = np.concatenate([eye, right[1:] - left[:-1],
+                           -(squares[:-1] + squares[1:])[:, None, None] * eye
+                           - 2.0 * left[:-1] @ right[1:]], axis=1)           # (m - 1, 12, 4)
+    r = rows @ conj_times(slice(0, 1), level[:, :, 1:])[:, 0].transpose(1, 0, 2)
+    r = r.reshape(m - 1, 3, 4, n).transpose(2, 1, 0, 3)                       # (4, 3, m - 1, N)
+    e = _jet_exp_of_u_times(_jet_log(r), u)
+    inner = np.zeros((m - 1, 3, 4, 3, 4))              # [orders out, in]: lower block triangle
+    for k in range(3):
+        inner[:, k, :, k] = eye
+    inner[:, 1, :, 0] = left[:-1]
+    inner[:, 2, :, 0] = -squares[:-1, None, None] * eye
+    inner[:, 2, :, 1] = 2.0 * left[:-1]
+    e = np.ascontiguousarray(e.transpose(2, 1, 0, 3)).reshape(m - 1, 12, n)
+    inner = inner.reshape(m - 1, 12, 12) @ e
+    return times(slice(0, 1), inner.reshape(m - 1, 3, 4, n).transpose(2, 1, 0, 3))
+
+
 def curve_rates(controls, u):
     """Return q (N, 4), omega_u (N, 3), alpha_u (N, 3) of SLERP/spherical Bezier curves at u.
 
@@ -467,14 +514,17 @@ def _curve_jet(controls, u):
     Level 0 in closed form (:func:`_constant_slerps`), level 1 from it
     (:func:`_slerps_of_constant_slerps`), further levels by :func:`_jet_slerp`.
     """
-    c = controls if controls.ndim == 2 else np.moveaxis(controls, 1, 0)     # (k[, N], 4)
-    level, squares = _constant_slerps(c[:-1], c[1:], u)
-    if level.shape[2] == 1:                                # SLERP: q_uu = -|L|^2 q
-        jet = np.empty((4, 3) + level.shape[3:])
-        jet[:, :2] = level[:, :, 0]
-        np.multiply(-squares[0], level[:, 0, 0], out=jet[:, 2])
-        return jet
-    level = _slerps_of_constant_slerps(level, squares, u)
+    if controls.ndim == 2 and len(controls) > 2:
+        level = _one_curve_level_one(controls, u)
+    else:
+        c = controls if controls.ndim == 2 else np.moveaxis(controls, 1, 0)     # (k[, N], 4)
+        level, squares = _constant_slerps(c[:-1], c[1:], u)
+        if level.shape[2] == 1:                                # SLERP: q_uu = -|L|^2 q
+            jet = np.empty((4, 3) + level.shape[3:])
+            jet[:, :2] = level[:, :, 0]
+            np.multiply(-squares[0], level[:, 0, 0], out=jet[:, 2])
+            return jet
+        level = _slerps_of_constant_slerps(level, squares, u)
     while level.shape[2] > 1:
         level = _jet_slerp(level[:, :, :-1], level[:, :, 1:], u)
     return level[:, :, 0]
