@@ -148,6 +148,17 @@ def test_many_samples_and_few_give_the_same_rates(seed):
                                        atol=1e-13 * np.abs(big).max())
 
 
+def test_rates_of_very_many_samples_by_components():
+    """Beyond orientation._LEFT_MAX numbers also the final rates go component by component."""
+    curve = OrientationCurve(normalize_quaternions(_quats(4, 7)))
+    u = np.linspace(0.0, 1.0, 9001)
+    whole = curve.evaluate(u)
+    for part in np.array_split(np.arange(len(u)), 10):
+        for big, small in zip(whole, curve.evaluate(u[part])):
+            np.testing.assert_allclose(big[part], small, rtol=0,
+                                       atol=1e-13 * np.abs(big).max())
+
+
 @pytest.mark.parametrize('seed, spread', [(0, None), (1, None), (2, 0.4), (3, 1e-3)])
 def test_one_curve_and_a_curve_per_sample_give_the_same_rates(seed, spread):
     """One curve's controls take their own level 1, the same controls per sample the general.

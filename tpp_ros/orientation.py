@@ -356,11 +356,13 @@ def _jet_exp(v):
     w2 = 2.0 * (v[:, 1] * v[:, 1] + v[:, 0] * v[:, 2]).sum(axis=0)
     f0, f_w, f_ww, g0 = _exp_factor(w0, with_cos=True)
     out = np.empty((4,) + v.shape[1:])
-    _jet_scale((f0, f_w * w1, f_ww * w1 * w1 + f_w * w2), v, out=out[:3])
+    f1 = f_w * w1
+    f1_w1 = f1 * w1
+    _jet_scale((f0, f1, f_ww * w1 * w1 + f_w * w2), v, out=out[:3])
     # g(w) = cos(sqrt w): g_w = -f / 2 and g_ww = -f_w / 2.
     out[3, 0] = g0
     np.multiply(-0.5 * f0, w1, out=out[3, 1])
-    np.multiply(-0.5, f_w * w1 * w1 + f0 * w2, out=out[3, 2])
+    np.multiply(-0.5, f1_w1 + f0 * w2, out=out[3, 2])
     return out
 
 
@@ -504,8 +506,15 @@ def curve_rates_by_component(controls, u):
     u = np.atleast_1d(np.asarray(u, dtype=float))
     jet = _curve_jet(np.asarray(controls, dtype=float), u)
     q = jet[:, 0]
-    rates = 2.0 * _mul(jet[:, 1:], (q * _CONJ[:, None])[:, None])
-    return q, rates[:3, 0], rates[:3, 1]
+    # vec(2 x q*) = -2 vec(q x*), as x q* = (q x*)*: one L(q), and only its vector rows.
+    conj = jet[:, 1:] * _CONJ[:, None, None]
+    if q.size <= _LEFT_MAX:
+        left = (_LEFT[:12] @ q).reshape((3, 4) + q.shape[1:])
+        rates = _apply_left(left[:, :, None], conj)
+    else:
+        rates = _mul_components(q[:, None], conj)[:3]
+    rates *= -2.0
+    return q, rates[:, 0], rates[:, 1]
 
 
 def _curve_jet(controls, u):
