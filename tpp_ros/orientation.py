@@ -29,6 +29,11 @@ are pushed through every operation of the construction exactly:
   where their closed forms are 0/0; there their Taylor series are used (:data:`_EXP_SERIES`,
   :data:`_LOG_SERIES`), so nothing divides by a number near zero.
 
+The controls do not depend on u, so de Casteljau's level 0 is in closed form
+(``a_j = q_j exp(u L_j)``, ``a_j' = a_j L_j``, ``a_j'' = -|L_j|^2 a_j``) and level 1 needs no
+product with a second derivative (for one curve its jets are per-curve 4x4 matrices times two
+per-node quaternions, :func:`_one_curve_level_one`); only later levels run the general rule.
+
 From the jet ``(q, q_u, q_uu)`` of a unit quaternion, the angular velocity and acceleration in the
 base frame with respect to u are::
 
@@ -393,27 +398,19 @@ def _constant_slerps(q0, q1, u):
     w = u^2 |L|^2 and f, g of :func:`_exp_factor`: ``exp(u L) = (u f(w) L, g(w))`` and
     ``exp(u L) L = (g(w) L, -|L|^2 u f(w))`` (u f(w) = sin(u |L|)/|L|, g(w) = cos(u |L|)).
     """
-    one_curve = q0.ndim == 2
     log = np.moveaxis(quaternion_log(multiply(conjugate(q0), q1)), -1, 0)   # (3, m[, N])
     q0 = np.moveaxis(q0, -1, 0)
-    if one_curve:
+    if log.ndim == 2:
         log, q0 = log[..., None], q0[..., None]
     squares = np.sum(log * log, axis=0)                            # (m, N or 1)
     f, _, _, g = _exp_factor(squares * (u * u), with_cos=True)     # (m, N)
     sin_over = u * f
-    m, n = f.shape
-    # Stored curve by curve (m, 4, 2, N), so that one curve's product is one matrix product.
-    stored = np.empty((m, 4, 2, n))
-    e = stored.transpose(1, 2, 0, 3)
+    e = np.empty((4, 2) + f.shape)
     np.multiply(sin_over, log, out=e[:3, 0])
     e[3, 0] = g
     np.multiply(g, log, out=e[:3, 1])
     np.multiply(-squares, sin_over, out=e[3, 1])
-    if not one_curve:
-        return _mul(q0[:, None], e), squares
-    left = np.moveaxis(_left(q0[..., 0]), -1, 0)                   # (m, 4, 4): L(q0) per curve
-    a = (left @ stored.reshape(m, 4, 2 * n)).reshape(m, 4, 2, n)
-    return np.ascontiguousarray(a.transpose(1, 2, 0, 3)), squares   # contiguous for level 1
+    return _mul(q0[:, None], e), squares
 
 
 def _slerps_of_constant_slerps(level, squares, u):
@@ -520,8 +517,9 @@ def curve_rates_by_component(controls, u):
 def _curve_jet(controls, u):
     """Return the jet (4, 3, N) of q by de Casteljau's construction (levels 0, 1 by their forms).
 
-    Level 0 in closed form (:func:`_constant_slerps`), level 1 from it
-    (:func:`_slerps_of_constant_slerps`), further levels by :func:`_jet_slerp`.
+    Level 0 in closed form and level 1 from it: for one curve by its per-curve matrices
+    (:func:`_one_curve_level_one`), for a curve per sample by :func:`_constant_slerps` and
+    :func:`_slerps_of_constant_slerps`; further levels by :func:`_jet_slerp`.
     """
     if controls.ndim == 2 and len(controls) > 2:
         level = _one_curve_level_one(controls, u)
