@@ -29,6 +29,11 @@ are pushed through every operation of the construction exactly:
   where their closed forms are 0/0; there their Taylor series are used (:data:`_EXP_SERIES`,
   :data:`_LOG_SERIES`), so nothing divides by a number near zero.
 
+The controls do not depend on u, so de Casteljau's level 0 is in closed form
+(``a_j = q_j exp(u L_j)``, ``a_j' = a_j L_j``, ``a_j'' = -|L_j|^2 a_j``) and level 1 needs no
+product with a second derivative (for one curve its jets are per-curve 4x4 matrices times two
+per-node quaternions, :func:`_one_curve_level_one`); only later levels run the general rule.
+
 From the jet ``(q, q_u, q_uu)`` of a unit quaternion, the angular velocity and acceleration in the
 base frame with respect to u are::
 
@@ -82,13 +87,15 @@ def _derivative_rows(coeff) -> np.ndarray:
     return rows
 
 
-#: The two series as :func:`_derivative_rows`.
-_EXP_ROWS = _derivative_rows(_EXP_SERIES)
+#: The two series as :func:`_derivative_rows`; exp's with a fourth row, the series of
+#: g(w) = cos(sqrt w) = sum_n (-1)^n w^n / (2n)! (9 terms: below 1e-21 for w < _EXP_SWITCH).
+_EXP_ROWS = np.vstack([_derivative_rows(_EXP_SERIES),
+                       [(-1.0) ** n / math.factorial(2 * n) for n in range(9)]])
 _LOG_ROWS = _derivative_rows(_LOG_SERIES)
 
 
 def _series_jet(rows, x):
-    """Return P(x), P'(x), P''(x) of a power series given as :func:`_derivative_rows`.
+    """Return P(x), P'(x), P''(x) (and any further rows) of a series as :func:`_derivative_rows`.
 
     The powers x^0..x^n-1 (one product each; ``np.cumprod`` along the first axis is several
     times slower), then one matrix product for all three (the series are used where x is
@@ -101,7 +108,7 @@ def _series_jet(rows, x):
     powers[1] = x
     for k in range(2, len(powers)):
         np.multiply(powers[k - 1], x, out=powers[k])
-    return (rows @ powers.reshape(rows.shape[1], -1)).reshape((3,) + x.shape)
+    return (rows @ powers.reshape(rows.shape[1], -1)).reshape((len(rows),) + x.shape)
 
 
 def _hamilton_matrix() -> np.ndarray:
@@ -257,37 +264,57 @@ def _log_factor(c):
     return np.where(small, ser, k), np.where(small, -ser_e, k_c), np.where(small, ser_ee, k_cc)
 
 
-def _exp_factor(w):
-    """Return f(w) = sin(sqrt w)/sqrt w and its first two derivatives in w."""
+def _exp_factor(w, with_cos=False):
+    """Return f(w) = sin(sqrt w)/sqrt w and its first two derivatives in w.
+
+    With ``with_cos`` also g(w) = cos(sqrt w): where w is small its series costs a row of the
+    same matrix product, a fraction of np.cos.
+    """
     small = w < _EXP_SWITCH
     if small.all():
-        return _series_jet(_EXP_ROWS, w)
-    t = np.sqrt(np.where(small, 1.0, w))
-    sin, cos = np.sin(t), np.cos(t)
-    f = sin / t
-    f_w = (t * cos - sin) / (2.0 * t ** 3)
-    f_ww = (3.0 * sin - 3.0 * t * cos - t * t * sin) / (4.0 * t ** 5)
-    if not small.any():
-        return f, f_w, f_ww
-    ser, ser_w, ser_ww = _series_jet(_EXP_ROWS, np.where(small, w, 0.0))
-    return np.where(small, ser, f), np.where(small, ser_w, f_w), np.where(small, ser_ww, f_ww)
+        parts = _series_jet(_EXP_ROWS, w)
+    else:
+        t = np.sqrt(np.where(small, 1.0, w))
+        sin, cos = np.sin(t), np.cos(t)
+        parts = (sin / t, (t * cos - sin) / (2.0 * t ** 3),
+                 (3.0 * sin - 3.0 * t * cos - t * t * sin) / (4.0 * t ** 5), cos)
+        if small.any():
+            series = _series_jet(_EXP_ROWS, np.where(small, w, 0.0))
+            parts = [np.where(small, a, b) for a, b in zip(series, parts)]
+    return tuple(parts[:4 if with_cos else 3])
 
 
 # Jets below are stored component first: a quaternion jet is (4, 3, ...), axis 1 the order of
 # the derivative (value, d/du, d2/du2); a vector jet (3, 3, ...); a scalar jet (3, ...).
 
 def _left_times(left):
-    """Return times(orders, x) = a[:, orders] x for L(a) (4, 4, 3, ...) of a jet a."""
+    """Return times(orders, x) = a[:, orders] x for L(a) (4, 4, 3, ...) of a jet a.
+
+    ``orders`` indexes the jet's axis 1 (a slice, or a tuple such as ``(0, None)`` that also
+    inserts an axis for broadcasting against x).
+    """
     def times(orders, x):
-        return _apply_left(left[:, :, orders], x)
+        return _apply_left(left[(slice(None), slice(None)) + np.index_exp[orders]], x)
     return times
 
 
 def _component_times(a):
     """Return times(orders, x) = a[:, orders] x, component by component, for a jet a."""
     def times(orders, x):
-        return _mul_components(a[:, orders], x)
+        return _mul_components(a[(slice(None),) + np.index_exp[orders]], x)
     return times
+
+
+def _jet_products(a):
+    """Return times, conj_times: ``times(orders, x) = a[:, orders] x``, the same with a*.
+
+    For few numbers L(a) is formed once for both: L(a*) = L(a)^T exactly (a_w 1 plus an
+    antisymmetric part linear in a's vector).
+    """
+    if a.size <= _LEFT_MAX:
+        left = _left(a)
+        return _left_times(left), _left_times(np.swapaxes(left, 0, 1))
+    return _component_times(a), _component_times(a * _CONJ.reshape((4,) + (1,) * (a.ndim - 1)))
 
 
 def _leibniz(times, b):
@@ -332,58 +359,131 @@ def _jet_exp(v):
     w0 = (v[:, 0] * v[:, 0]).sum(axis=0)
     w1 = 2.0 * (v[:, 0] * v[:, 1]).sum(axis=0)
     w2 = 2.0 * (v[:, 1] * v[:, 1] + v[:, 0] * v[:, 2]).sum(axis=0)
-    f0, f_w, f_ww = _exp_factor(w0)
+    f0, f_w, f_ww, g0 = _exp_factor(w0, with_cos=True)
     out = np.empty((4,) + v.shape[1:])
-    _jet_scale((f0, f_w * w1, f_ww * w1 * w1 + f_w * w2), v, out=out[:3])
+    f1 = f_w * w1
+    f1_w1 = f1 * w1
+    _jet_scale((f0, f1, f_ww * w1 * w1 + f_w * w2), v, out=out[:3])
     # g(w) = cos(sqrt w): g_w = -f / 2 and g_ww = -f_w / 2.
-    np.cos(np.sqrt(w0), out=out[3, 0])
+    out[3, 0] = g0
     np.multiply(-0.5 * f0, w1, out=out[3, 1])
-    np.multiply(-0.5, f_w * w1 * w1 + f0 * w2, out=out[3, 2])
+    np.multiply(-0.5, f1_w1 + f0 * w2, out=out[3, 2])
     return out
 
 
-def _jet_slerp(a, b, u):
-    """Jet of SLERP(a(u), b(u), u) = a exp(u log(a* b)) for quaternion jets a, b (4, 3, m, N).
+def _jet_exp_of_u_times(log, u):
+    """Jet of exp(u L) for the jet of L = log(a* b) (3, 3, ...); t = u is the jet (u, 1, 0).
 
-    With t = u (jet (u, 1, 0)): ``(t L)' = L + u L'`` and ``(t L)'' = 2 L' + u L''``.
+    ``(t L)' = L + u L'`` and ``(t L)'' = 2 L' + u L''``.
     """
-    if a.size <= _LEFT_MAX:
-        # L(a*) = L(a)^T exactly (a_w 1 plus an antisymmetric part linear in a's vector):
-        # one L for both products.
-        left = _left(a)
-        times, conj_times = _left_times(left), _left_times(np.swapaxes(left, 0, 1))
-    else:
-        times, conj_times = _component_times(a), _component_times(a * _CONJ[:, None, None, None])
-    log = _jet_log(_leibniz(conj_times, b))
     v = np.empty(log.shape)
     np.multiply(u, log[:, 0], out=v[:, 0])
     np.add(log[:, 0], u * log[:, 1], out=v[:, 1])
     np.add(2.0 * log[:, 1], u * log[:, 2], out=v[:, 2])
-    return _leibniz(times, _jet_exp(v))
+    return _jet_exp(v)
 
 
-def _constant_slerp_jet(q0, q1, u):
-    """Jet (4, 3, m, N) of SLERP(q0, q1, u) for unit quaternions q0, q1 not depending on u.
+def _jet_slerp(a, b, u):
+    """Jet of SLERP(a(u), b(u), u) = a exp(u log(a* b)) for quaternion jets a, b (4, 3, m, N)."""
+    times, conj_times = _jet_products(a)
+    return _leibniz(times, _jet_exp_of_u_times(_jet_log(_leibniz(conj_times, b)), u))
 
-    q0, q1 are (m, 4) (one curve) or (m, N, 4) (a curve per sample); u is (N,). With
-    L = log(q0* q1), q = q0 exp(u L) and, as exp(u L) commutes with L, ``q_u = q L`` and
-    ``q_uu = q L L = -|L|^2 q``.
+
+def _constant_slerps(q0, q1, u):
+    """Return a, a_u (4, 2, m, N) of a = SLERP(q0, q1, u), and |L|^2 (m, N or 1).
+
+    q0, q1 are unit quaternions (m, 4) (one curve) or (m, N, 4) (a curve per sample) not
+    depending on u; u is (N,). With L = log(q0* q1), a = q0 exp(u L), and exp(u L) commutes
+    with L: ``a_u = q0 exp(u L) L`` and ``a_uu = a L L = -|L|^2 a``. In closed form, with
+    w = u^2 |L|^2 and f, g of :func:`_exp_factor`: ``exp(u L) = (u f(w) L, g(w))`` and
+    ``exp(u L) L = (g(w) L, -|L|^2 u f(w))`` (u f(w) = sin(u |L|)/|L|, g(w) = cos(u |L|)).
     """
     log = np.moveaxis(quaternion_log(multiply(conjugate(q0), q1)), -1, 0)   # (3, m[, N])
     q0 = np.moveaxis(q0, -1, 0)
     if log.ndim == 2:
         log, q0 = log[..., None], q0[..., None]
-    half = np.sqrt(np.sum(log * log, axis=0))                      # (m, N or 1) half angle
-    angle = half * u                                               # (m, N)
-    # sin(u |L|)/|L| = u sinc(u |L| / pi) with numpy's normalised sinc: no division by 0.
-    e = np.concatenate([(u * np.sinc(angle / np.pi)) * log, np.cos(angle)[None]], axis=0)
-    q = _mul(q0, e)
-    pure = np.concatenate([log, np.zeros_like(log[:1])], axis=0)
-    jet = np.empty((4, 3) + q.shape[1:])
-    jet[:, 0] = q
-    jet[:, 1] = _mul(q, pure)
-    np.multiply(-(half ** 2), q, out=jet[:, 2])
-    return jet
+    squares = np.sum(log * log, axis=0)                            # (m, N or 1)
+    f, _, _, g = _exp_factor(squares * (u * u), with_cos=True)     # (m, N)
+    sin_over = u * f
+    e = np.empty((4, 2) + f.shape)
+    np.multiply(sin_over, log, out=e[:3, 0])
+    e[3, 0] = g
+    np.multiply(g, log, out=e[:3, 1])
+    np.multiply(-squares, sin_over, out=e[3, 1])
+    return _mul(q0[:, None], e), squares
+
+
+def _slerps_of_constant_slerps(level, squares, u):
+    """Jets (4, 3, m - 1, N) of SLERP(a_j, a_j+1, u) for the level-0 SLERPs a_j.
+
+    ``level`` (4, 2, m, N) and ``squares`` |L_j|^2 (m, N or 1) as :func:`_constant_slerps`. As
+    ``a_j'' = -|L_j|^2 a_j``, Leibniz's rule needs no product with a second derivative: with
+    A = a_j, B = a_j+1, ``r = A* B``, ``r_u = A_u* B + A* B_u``,
+    ``r_uu = 2 A_u* B_u - (|L_A|^2 + |L_B|^2) r``, and for the SLERP ``A e`` with
+    e = exp(u log r): ``(A e)_u = A_u e + A e_u``, ``(A e)_uu = A e_uu + 2 A_u e_u - |L_A|^2 A e``.
+    """
+    times, conj_times = _jet_products(level[:, :, :-1])
+    square_a, square_b = squares[:-1], squares[1:]
+    pairs = conj_times((slice(0, 2), None), level[:, None, :, 1:])  # (4, A order, B order, ...)
+    r = np.empty((4, 3) + pairs.shape[3:])
+    r[:, 0] = pairs[:, 0, 0]
+    np.add(pairs[:, 1, 0], pairs[:, 0, 1], out=r[:, 1])
+    np.multiply(2.0, pairs[:, 1, 1], out=r[:, 2])
+    r[:, 2] -= (square_a + square_b) * r[:, 0]
+    e = _jet_exp_of_u_times(_jet_log(r), u)
+    out = times((0, None), e)
+    once = times((1, None), e[:, :2])
+    out[:, 1] += once[:, 0]
+    out[:, 2] += 2.0 * once[:, 1]
+    out[:, 2] -= square_a * out[:, 0]
+    return out
+
+
+def _one_curve_level_one(controls, u):
+    """Jets (4, 3, k - 2, N) of de Casteljau's level 1 for one curve's controls (k, 4).
+
+    The controls do not depend on u, so the level-0 SLERPs a_j = q_j exp(u L_j) make the
+    jets of level 1 linear in two per-node values with per-curve 4x4 matrices (one matrix
+    product each): with A = a_j, B = a_j+1 and L_j pure, ``r = A* B`` has
+    ``r_u = -L_j r + r L_j+1`` and ``r_uu = -(|L_j|^2 + |L_j+1|^2) r - 2 L_j r L_j+1``; with
+    e = exp(u log r), ``A e`` has the jet A (e, L_j e + e_u, -|L_j|^2 e + 2 L_j e_u + e_uu)
+    (A_u = A L_j, A_uu = -|L_j|^2 A).
+    """
+    control_left = _left(controls[:-1].T)                                     # (4, 4, m)
+    # L_j = log(q_j* q_j+1) = atan2(|x|, c) x/|x| for q_j* q_j+1 = (x, c): accurate at any
+    # angle, so these few values need no series.
+    r = _apply_left(np.swapaxes(control_left, 0, 1), controls[1:].T)
+    norm = np.sqrt(np.sum(r[:3] * r[:3], axis=0))
+    log = (r[:3] * (np.arctan2(norm, r[3]) / np.where(norm > 0.0, norm, 1.0))).T  # (m, 3)
+    squares = np.sum(log * log, axis=1)                                       # (m,)
+    f, _, _, g = _exp_factor(squares[:, None] * (u * u), with_cos=True)       # (m, N)
+    m, n = f.shape
+    e = np.empty((m, 4, n))                                  # exp(u L_j), as _constant_slerps
+    np.multiply((u * f)[:, None], log[:, :, None], out=e[:, :3])
+    e[:, 3] = g
+    level = np.moveaxis(control_left, -1, 0) @ e                              # (m, 4, N)
+    level = np.ascontiguousarray(level.transpose(1, 0, 2))[:, None]           # (4, 1, m, N)
+    times, conj_times = _jet_products(level[:, :, :-1])
+    pure = np.zeros((m, 4))
+    pure[:, :3] = log
+    left = np.moveaxis(_left(pure.T), -1, 0)                                  # L(L_j)
+    right = _CONJ[:, None] * np.swapaxes(left, 1, 2) * _CONJ                  # R(L_j) = C L^T C
+    eye = np.broadcast_to(np.eye(4), (m - 1, 4, 4))
+    rows = np.concatenate([eye, right[1:] - left[:-1],
+                           -(squares[:-1] + squares[1:])[:, None, None] * eye
+                           - 2.0 * left[:-1] @ right[1:]], axis=1)           # (m - 1, 12, 4)
+    r = rows @ conj_times(slice(0, 1), level[:, :, 1:])[:, 0].transpose(1, 0, 2)
+    r = r.reshape(m - 1, 3, 4, n).transpose(2, 1, 0, 3)                       # (4, 3, m - 1, N)
+    e = _jet_exp_of_u_times(_jet_log(r), u)
+    inner = np.zeros((m - 1, 3, 4, 3, 4))              # [orders out, in]: lower block triangle
+    for k in range(3):
+        inner[:, k, :, k] = eye
+    inner[:, 1, :, 0] = left[:-1]
+    inner[:, 2, :, 0] = -squares[:-1, None, None] * eye
+    inner[:, 2, :, 1] = 2.0 * left[:-1]
+    e = np.ascontiguousarray(e.transpose(2, 1, 0, 3)).reshape(m - 1, 12, n)
+    inner = inner.reshape(m - 1, 12, 12) @ e
+    return times(slice(0, 1), inner.reshape(m - 1, 3, 4, n).transpose(2, 1, 0, 3))
 
 
 def curve_rates(controls, u):
@@ -394,17 +494,44 @@ def curve_rates(controls, u):
     in [0, 1]. ``omega_u = vec(2 q_u q*)`` and ``alpha_u = vec(2 q_uu q*)`` in rad per unit u,
     base frame (see the module docstring for why the second has no ``q_u q_u*`` term).
     """
+    q, omega_u, alpha_u = curve_rates_by_component(controls, u)
+    return q.T, omega_u.T, alpha_u.T
+
+
+def curve_rates_by_component(controls, u):
+    """Return q (4, N), omega_u (3, N), alpha_u (3, N): :func:`curve_rates` component first."""
     u = np.atleast_1d(np.asarray(u, dtype=float))
     jet = _curve_jet(np.asarray(controls, dtype=float), u)
     q = jet[:, 0]
-    rates = 2.0 * _mul(jet[:, 1:], (q * _CONJ[:, None])[:, None])
-    return q.T, rates[:3, 0].T, rates[:3, 1].T
+    # vec(2 x q*) = -2 vec(q x*), as x q* = (q x*)*: one L(q), and only its vector rows.
+    conj = jet[:, 1:] * _CONJ[:, None, None]
+    if q.size <= _LEFT_MAX:
+        left = (_LEFT[:12] @ q).reshape((3, 4) + q.shape[1:])
+        rates = _apply_left(left[:, :, None], conj)
+    else:
+        rates = _mul_components(q[:, None], conj)[:3]
+    rates *= -2.0
+    return q, rates[:, 0], rates[:, 1]
 
 
 def _curve_jet(controls, u):
-    """Return the jet (4, 3, N) of q by de Casteljau's construction (level 0 in closed form)."""
-    c = controls if controls.ndim == 2 else np.moveaxis(controls, 1, 0)     # (k[, N], 4)
-    level = _constant_slerp_jet(c[:-1], c[1:], u)
+    """Return the jet (4, 3, N) of q by de Casteljau's construction (levels 0, 1 by their forms).
+
+    Level 0 in closed form and level 1 from it: for one curve by its per-curve matrices
+    (:func:`_one_curve_level_one`), for a curve per sample by :func:`_constant_slerps` and
+    :func:`_slerps_of_constant_slerps`; further levels by :func:`_jet_slerp`.
+    """
+    if controls.ndim == 2 and len(controls) > 2:
+        level = _one_curve_level_one(controls, u)
+    else:
+        c = controls if controls.ndim == 2 else np.moveaxis(controls, 1, 0)     # (k[, N], 4)
+        level, squares = _constant_slerps(c[:-1], c[1:], u)
+        if level.shape[2] == 1:                                # SLERP: q_uu = -|L|^2 q
+            jet = np.empty((4, 3) + level.shape[3:])
+            jet[:, :2] = level[:, :, 0]
+            np.multiply(-squares[0], level[:, 0, 0], out=jet[:, 2])
+            return jet
+        level = _slerps_of_constant_slerps(level, squares, u)
     while level.shape[2] > 1:
         level = _jet_slerp(level[:, :, :-1], level[:, :, 1:], u)
     return level[:, :, 0]
