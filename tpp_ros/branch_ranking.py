@@ -168,7 +168,9 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True, task=None)
         built = dict.fromkeys(fitted)
         fitted = {}
     if fitted:
-        order = list(fitted)
+        # In the order of names, as the ranking stacks their samples (rank_stacked): the
+        # stacked frames and rates are then the same, and so the velocity terms of q'.
+        order = [name for name in names if name in fitted]
         per_node = len(s)
         q = np.concatenate([fitted[name] for name in order])
         frames = _frames_of_all(kin, q, [checked.get(name) for name in order])

@@ -618,7 +618,9 @@ def _solve_closed_form(geo, p, R, names):
     table = UR_BRANCHES if geo.kind == 'ur' else SPHERICAL_BRANCHES
     signs = np.array([table[name] for name in names], dtype=float)    # (k, 3)
     k, N = len(names), len(p)
-    RH = R @ geo.R0.T
+    # R R0^T as one (3 N, 3) x (3, 3) product: the same numbers as the stacked R @ R0.T,
+    # several times faster than its 3 x 3 products one by one.
+    RH = (R.reshape(-1, 3) @ geo.R0.T).reshape(R.shape)
     pH = p - _mv(RH, geo.p0)
     with np.errstate(invalid='ignore', divide='ignore'):
         if geo.kind == 'ur':

@@ -43,7 +43,7 @@ from tpp_ros.robot.inverse_kinematics import numeric_ik, Puma3rGeometry, PUMA_BR
 from tpp_ros.robot.kinematics import wrap
 from tpp_ros.robot.reduced_dynamics import reduced_dynamics
 from tpp_ros.robot.serial_dynamics import _base_acc, serial_frames, serial_newton_euler, \
-    serial_reduced_dynamics, tool_bias, tool_jacobian
+    serial_reduced_dynamics, tool_bias, tool_jacobian, velocity_terms
 
 #: Smallest singular value of the task Jacobian (m/rad, mixed for 6 rows) accepted on a path.
 MIN_SINGULAR_VALUE = 1e-4
@@ -345,6 +345,7 @@ class SerialKinematics:
         self._last_task = None    # _KeptBranches of the last task
         self._frames_of = None    # (q, its CheckedFrames or None) of the last closed form
         self._inverse_of = None   # (J, J^-1) of the last 6x6 singular values
+        self._velocity_of = None  # (p, z, q_dot, VelocityTerms) of the last task bias
 
     def task_dims(self):
         """Task dimensions this chain can follow: (3,) for 3 joints, (6,) for 6."""
@@ -394,8 +395,14 @@ class SerialKinematics:
         return J if dim == 6 else J[:3]
 
     def task_bias(self, fr, dq, dim: int, jacobian=None):
-        """J-dot q-dot (dim, N) of the tool for dq (n, N) (the recursion needs no ``jacobian``)."""
-        bias = tool_bias(self.chain, fr, dq)
+        """J-dot q-dot (dim, N) of the tool for dq (n, N) (the recursion needs no ``jacobian``).
+
+        Its velocity terms are kept for :meth:`reduced_dynamics`: q' of Eq. 20 is the rate
+        of the bias in q'' and of the reduced dynamics' sets m and b on the same frames.
+        """
+        terms = velocity_terms(fr, dq) if self.chain.revolute.all() else None
+        self._velocity_of = None if terms is None else (fr.p, fr.z, dq.copy(), terms)
+        bias = tool_bias(self.chain, fr, dq, terms)
         return bias if dim == 6 else bias[:3]
 
     def inverse(self, J):
@@ -441,8 +448,18 @@ class SerialKinematics:
         return bound
 
     def reduced_dynamics(self, q, dq, ddq, fr=None):
-        """m, b, g of Eq. 21, each (N, n)."""
-        return serial_reduced_dynamics(self.chain, q, dq, ddq, fr=fr)
+        """m, b, g of Eq. 21, each (N, n).
+
+        The velocity terms of the last :meth:`task_bias` are reused where it had the same
+        frames (joint origins and axes) and rates dq: the ranking's and the plan's q', q''.
+        """
+        known, self._velocity_of = self._velocity_of, None
+        terms = None
+        if fr is not None and known is not None and known[0].shape == fr.p.shape \
+                and np.array_equal(known[2], dq.T) and np.array_equal(known[0], fr.p) \
+                and np.array_equal(known[1], fr.z):
+            terms = known[3]
+        return serial_reduced_dynamics(self.chain, q, dq, ddq, fr=fr, terms=terms)
 
     def inverse_dynamics(self, fr, qd, qdd):
         """Joint torques (N, n) of the states (q of fr, qd, qdd (N, n)), friction excluded."""
@@ -534,7 +551,10 @@ class SerialKinematics:
 
     def _solve_branches(self, task, s, names, kept=None):
         if kept is not None and kept.all_at_once:
-            kept.check(names)           # one forward kinematics pass, in the order tried
+            # One forward kinematics pass, in the order of the branch names: the ranking
+            # stacks the branches in that order (branch_ranking.build_branches), and the
+            # pass's frames are then the stacked frames.
+            kept.check([name for name in self.branch_names(6) if name in names])
         for name in names:
             self._frames_of = None
             if kept is None:

@@ -224,11 +224,44 @@ def _forward(chain: SerialChain, fr: SerialFrames, qd, qdd: np.ndarray):
     return omega, alpha, cumsum_links(step)
 
 
-def tool_bias(chain: SerialChain, fr: SerialFrames, qd: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class VelocityTerms:
+    """The velocity recursion's terms for one q_dot on frames of an all-revolute chain.
+
+    With ``w_j = q_dot_j z_j`` (``spin``), ``omega_j = sum_{i <= j} w_i`` and ``r_j = p_j -
+    p_{j-1}``: ``coriolis = omega_{j-1} x w_j``, ``lever = omega_{j-1} x r_j`` and
+    ``whirl_step = omega_{j-1} x lever``, all (3, n, N). J-dot q-dot (:func:`tool_bias`) and
+    the reduced dynamics (:func:`_reduced_newton_euler`, q_dot = q') both start from them:
+    the kinematics keep the bias's for the dynamics of the same q' and frames.
+    """
+
+    r: np.ndarray
+    omega: np.ndarray
+    coriolis: np.ndarray
+    lever: np.ndarray
+    whirl_step: np.ndarray
+
+
+def velocity_terms(fr: SerialFrames, qd: np.ndarray) -> VelocityTerms:
+    """Return the :class:`VelocityTerms` of joint rates qd (n, N) on the frames fr."""
+    Z, p = fr.z, fr.p                                          # (3, n, N)
+    r = p.copy()
+    r[:, 1:] -= p[:, :-1]                                      # p_j - p_{j-1}; p_{-1} = 0
+    spin = qd[None] * Z
+    omega = cumsum_links(spin)
+    omega_prev = omega - spin
+    lever = cross3(omega_prev, r)
+    return VelocityTerms(r=r, omega=omega, coriolis=cross3(omega_prev, spin), lever=lever,
+                         whirl_step=cross3(omega_prev, lever))
+
+
+def tool_bias(chain: SerialChain, fr: SerialFrames, qd: np.ndarray,
+              terms: VelocityTerms | None = None) -> np.ndarray:
     """Return J_dot(q, q_dot) q_dot (6, N) of the tip link for qd (n, N).
 
     That is the classical linear acceleration of its origin (m/s^2) and its angular
-    acceleration (rad/s^2) at q_ddot = 0, base frame.
+    acceleration (rad/s^2) at q_ddot = 0, base frame. ``terms``: the
+    :func:`velocity_terms` of qd on fr (all-revolute chains), if already computed.
     """
     n = chain.dof
     qd = np.asarray(qd, dtype=float)
@@ -237,18 +270,12 @@ def tool_bias(chain: SerialChain, fr: SerialFrames, qd: np.ndarray) -> np.ndarra
     if chain.revolute.all():
         # The recursion of _forward at q_ddot = 0 for one motion set: each body turns by
         # omega_{j-1} x q_dot_j z_j more, each joint origin steps alpha_{j-1} x r_j +
-        # omega_{j-1} x (omega_{j-1} x r_j) (r_j = p_j - p_{j-1}).
-        Z, p = fr.z, fr.p
-        steps = p.copy()
-        steps[:, 1:] -= p[:, :-1]
-        spin = qd[None] * Z
-        omega = cumsum_links(spin)
-        omega_prev = omega - spin
-        turn = cross3(omega_prev, spin)
+        # omega_{j-1} x (omega_{j-1} x r_j).
+        terms = velocity_terms(fr, qd) if terms is None else terms
+        turn = terms.coriolis
         alpha = cumsum_links(turn)
-        acc = (cross3(alpha - turn, steps)
-               + cross3(omega_prev, cross3(omega_prev, steps))).sum(axis=1)
-        w, a = omega[:, n - 1], alpha[:, n - 1]
+        acc = (cross3(alpha - turn, terms.r) + terms.whirl_step).sum(axis=1)
+        w, a = terms.omega[:, n - 1], alpha[:, n - 1]
     else:
         omega, alpha, acc = _forward(chain, fr, qd[:, None], np.zeros((n, 1) + qd.shape[1:]))
         w, a, acc = omega[:, n - 1, 0], alpha[:, n - 1, 0], acc[:, n - 1, 0]
@@ -310,18 +337,20 @@ def serial_inverse_dynamics(chain: SerialChain, q: np.ndarray, qd: np.ndarray,
 
 
 def serial_reduced_dynamics(chain: SerialChain, q: np.ndarray, dq: np.ndarray,
-                            ddq: np.ndarray, fr: SerialFrames | None = None):
+                            ddq: np.ndarray, fr: SerialFrames | None = None,
+                            terms: VelocityTerms | None = None):
     """Return m, b, g of Eq. 21 (each (N, n)) for q, q' = dq/ds, q'' = d^2q/ds^2 (N, n).
 
     ``m = M q'`` (armature included), ``b = M q'' + q'^T C q'``, ``g = G(q)``: the torques of
     three motion sets, (q_dot, q_ddot, gravity) = (0, q', no), (q', q'', no) and (0, 0,
     yes), in one Newton-Euler pass (:func:`_reduced_newton_euler`; chains with a prismatic
-    joint take the general passes of :func:`serial_newton_euler`).
+    joint take the general passes of :func:`serial_newton_euler`). ``terms``: the
+    :func:`velocity_terms` of q' on fr, if already computed (all-revolute chains).
     """
     fr = serial_frames(chain, q) if fr is None else fr
     dqT, ddqT = np.asarray(dq, dtype=float).T, np.asarray(ddq, dtype=float).T
     if chain.revolute.all():
-        tau = _reduced_newton_euler(chain, fr, dqT, ddqT)
+        tau = _reduced_newton_euler(chain, fr, dqT, ddqT, terms)
         return tau[:, 0].T, tau[:, 1].T, tau[:, 2].T
     rest_acc = np.stack((dqT, np.zeros_like(dqT)), axis=1)    # (n, 2, N)
     base = np.zeros((3, 2, 1))
@@ -332,7 +361,7 @@ def serial_reduced_dynamics(chain: SerialChain, q: np.ndarray, dq: np.ndarray,
 
 
 def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
-                          ddq: np.ndarray) -> np.ndarray:
+                          ddq: np.ndarray, terms: VelocityTerms | None = None) -> np.ndarray:
     """Torques (n, 3, N) of the sets m, b, g of :func:`serial_reduced_dynamics`, all revolute.
 
     The recursion of :func:`serial_newton_euler`, shared where the sets share terms: with
@@ -340,19 +369,16 @@ def _reduced_newton_euler(chain: SerialChain, fr: SerialFrames, dq: np.ndarray,
     the angular acceleration omega itself and the joint-origin steps ``omega_{j-1} x r_j``
     (r_j = p_j - p_{j-1}); set b adds the velocity terms to the same steps; set g is the
     weight alone (every body accelerates by -gravity, no rotation). The backward (force)
-    recursion runs on the three sets at once. ``dq``, ``ddq`` (n, N).
+    recursion runs on the three sets at once. ``dq``, ``ddq`` (n, N); ``terms`` the
+    :func:`velocity_terms` of dq on fr, if already computed (by :func:`tool_bias`).
     """
     Z, p = fr.z, fr.p                                          # (3, n, N)
-    r = p.copy()
-    r[:, 1:] -= p[:, :-1]                                      # p_j - p_{j-1}; p_{-1} = 0
-    spin = dq[None] * Z
-    omega = cumsum_links(spin)
-    omega_prev = omega - spin
-    turn = ddq[None] * Z + cross3(omega_prev, spin)            # set b: q''_j z_j + coriolis
+    terms = velocity_terms(fr, dq) if terms is None else terms
+    r, omega = terms.r, terms.omega
+    turn = ddq[None] * Z + terms.coriolis                      # set b: q''_j z_j + coriolis
     alpha = cumsum_links(turn)
-    lever = cross3(omega_prev, r)
-    acc_m = cumsum_links(lever)                                     # joint origins, set m
-    acc_b = cumsum_links(cross3(alpha - turn, r) + cross3(omega_prev, lever))
+    acc_m = cumsum_links(terms.lever)                          # joint origins, set m
+    acc_b = cumsum_links(cross3(alpha - turn, r) + terms.whirl_step)
     rc = fr.com - p
     whirl = cross3(omega, rc)
     I_omega, I_alpha = np.moveaxis(fr.inertia_times(np.stack((omega, alpha), axis=2)), 2, 0)
