@@ -331,3 +331,27 @@ def test_branches_fitted_together_are_fitted_as_alone():
     kinds = [None if p is None else str(p.kind) for _, p in together]
     assert kinds == [None, None, 'singular', 'joint_limit']
     np.testing.assert_allclose(together[1][0], together[0][0], atol=1e-12)
+
+
+def test_singularity_free_rows_need_no_closer_look():
+    """singularity_free (the ranking's shortcut) is True only where _singularity has no work.
+
+    That is: every value at least MIN_SINGULAR_VALUE and no V-shaped dip, row by row; a NaN
+    row gets the full check.
+    """
+    from tpp_ros.joint_path import _dips, MIN_SINGULAR_VALUE, singularity_free
+    rng = np.random.default_rng(7)
+    sv = np.abs(rng.normal(0.05, 0.03, size=(64, 21)))
+    sv[3, 5] = 0.5 * MIN_SINGULAR_VALUE                          # below the threshold
+    sv[4] = np.linspace(0.2, 0.3, 21)                            # monotonic: clear
+    sv[5] = np.abs(np.linspace(-0.1, 0.1, 21)) + 0.01            # a V: not clear
+    sv[6, 2] = np.nan
+    clear = singularity_free(sv)
+    for row, ok in zip(sv, clear):
+        inner = np.arange(1, len(row) - 1)
+        left, mid, right = row[inner - 1], row[inner], row[inner + 1]
+        dips = inner[(mid <= left) & (mid <= right)
+                     & (mid < 2.0 * np.maximum(left - mid, right - mid) + MIN_SINGULAR_VALUE)]
+        assert np.array_equal(1 + np.flatnonzero(_dips(row)), dips)
+        assert ok == (row.min() >= MIN_SINGULAR_VALUE and not len(dips))
+    assert clear[4] and not clear[3] and not clear[5] and not clear[6]

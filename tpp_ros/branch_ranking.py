@@ -31,8 +31,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tpp_ros.errors import NoProfileOnGrid, TppError
-from tpp_ros.joint_path import frames_joined, frames_part, JointPath, JointSamples, task_dim, \
-    task_of, TaskSamples
+from tpp_ros.joint_path import frames_joined, frames_part, JointPath, JointSamples, \
+    singularity_free, task_dim, task_of, TaskSamples
 from tpp_ros.path import BezierPath, CompositePath
 from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
@@ -185,10 +185,13 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True, task=None)
                     np.tile(s, len(order)), tiled, q, frames, J)
         except np.linalg.LinAlgError:
             order = []                   # an exactly singular Jacobian: each branch alone
+        # Only a branch with a low or dipping singular value needs the full check.
+        clear = singularity_free(sv.reshape(len(order), per_node)) if order else None
         for k, name in enumerate(order):
             nodes = slice(k * per_node, (k + 1) * per_node)
             joint_path = JointPath(robot, path, name, s, fitted[name])
-            problem = joint_path._singularity(s, piece, sv[nodes], J[..., nodes])
+            problem = None if clear[k] else joint_path._singularity(s, piece, sv[nodes],
+                                                                    J[..., nodes])
             if problem is None:
                 built[name] = (joint_path, _segment(samples, nodes, s))
             else:

@@ -195,10 +195,7 @@ class JointPath:
         """
         worst = int(np.argmin(sv))
         value, where = sv[worst], s[worst]
-        inner = np.arange(1, len(sv) - 1)
-        left, mid, right = sv[inner - 1], sv[inner], sv[inner + 1]
-        dips = inner[(mid <= left) & (mid <= right)
-                     & (mid < 2.0 * np.maximum(left - mid, right - mid) + MIN_SINGULAR_VALUE)]
+        dips = 1 + np.flatnonzero(_dips(sv))
         if value >= MIN_SINGULAR_VALUE and len(dips):
             fine = np.concatenate([np.linspace(s[k - 1], s[k + 1], _DIP_SAMPLES) for k in dips])
             pieces = None if piece is None else np.repeat(np.asarray(piece)[dips], _DIP_SAMPLES)
@@ -259,6 +256,27 @@ class JointPath:
                             p_ss=task.x_ss[:, :3] if pose else task.x_ss, q=q, dq=dq.T,
                             ddq=ddq.T, chain=fr, x_s=task.x_s if pose else None,
                             x_ss=task.x_ss if pose else None, R=task.R)
+
+
+def _dips(sv: np.ndarray) -> np.ndarray:
+    """Where the inner nodes of sv (..., N) are V-shaped local minima (..., N - 2), bool.
+
+    A minimum within twice its larger step (plus MIN_SINGULAR_VALUE) of zero: sigma_min
+    may fall below the threshold between its neighbours (``JointPath._singularity``).
+    """
+    left, mid, right = sv[..., :-2], sv[..., 1:-1], sv[..., 2:]
+    return ((mid <= left) & (mid <= right)
+            & (mid < 2.0 * np.maximum(left - mid, right - mid) + MIN_SINGULAR_VALUE))
+
+
+def singularity_free(sv: np.ndarray) -> np.ndarray:
+    """Whether each row of sv (B, N) is clear of singularities without a closer look, (B,).
+
+    True where every value is at least MIN_SINGULAR_VALUE and there is no V-shaped dip:
+    there ``JointPath._singularity`` finds no problem without further work (a NaN row is not
+    clear: it gets the full check).
+    """
+    return (sv.min(axis=1) >= MIN_SINGULAR_VALUE) & ~_dips(sv).any(axis=1)
 
 
 def smallest_singular_value(J: np.ndarray) -> np.ndarray:

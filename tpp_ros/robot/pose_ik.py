@@ -39,6 +39,8 @@ import numpy as np
 from tpp_ros.errors import TppError
 from tpp_ros.orientation import quaternion_to_matrix
 from tpp_ros.robot.chain import cos_sin, inverse3
+# Angles wrapped to [-pi, pi), (q + pi) % (2 pi) - pi to the bit, without the slow remainder.
+from tpp_ros.robot.kinematics import wrap as _wrap
 from tpp_ros.robot.serial_chain import SerialChain
 from tpp_ros.robot.serial_dynamics import serial_frames, tool_jacobian, tool_pose
 
@@ -111,11 +113,6 @@ class PoseBranch(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- rotations
-
-
-def _wrap(q):
-    """Angles wrapped to [-pi, pi)."""
-    return (q + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def matrix_to_quaternion(R) -> np.ndarray:
