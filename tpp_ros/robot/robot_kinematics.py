@@ -277,7 +277,10 @@ def fit_branches(kin, s, qs, which='this IK branch') -> list:
     qt = np.ascontiguousarray(np.swapaxes(qs, 1, 2))
     rev = kin.revolute
     step = np.diff(qt, axis=2)
-    step[:, rev] = wrap(step[:, rev])
+    if rev.all():
+        step = wrap(step)                # no gather and scatter of the revolute joints
+    else:
+        step[:, rev] = wrap(step[:, rev])
     q = np.empty_like(qt)
     q[:, :, 0] = qt[:, :, 0] + 0.0                        # -0.0 as +0.0, as q_0 + 0 has it
     np.add(qt[:, :, :1], np.cumsum(step, axis=2), out=q[:, :, 1:])
@@ -522,9 +525,11 @@ class SerialKinematics:
             k = every[int(np.argmin(coarse[worst].valid))]
             raise TppError(ErrorKind.UNREACHABLE, 'no IK branch of the arm reaches the pose '
                            f'at {task.p[k].round(4).tolist()}', s=float(s[k]))
-        # Shortest travel first (a stable sort, as list.sort: ties keep the order of names).
-        lengths = travels(np.stack([coarse[name].q for name in keep]))
-        keep = [keep[k] for k in np.argsort(lengths, kind='stable')]
+        if len(keep) > 1:
+            # Shortest travel first (a stable sort, as list.sort: ties keep the order of
+            # names).
+            lengths = travels(np.stack([coarse[name].q for name in keep]))
+            keep = [keep[k] for k in np.argsort(lengths, kind='stable')]
         return self._solve_branches(task, s, keep, kept)
 
     def _kept(self, task, names) -> '_KeptBranches':
