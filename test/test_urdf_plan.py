@@ -14,7 +14,7 @@ from planning_fixtures import assert_built_together_as_alone
 import pytest
 
 from tpp_ros import planner
-from tpp_ros.branch_ranking import build_branches, rank_stacked, ranking_grid
+from tpp_ros.branch_ranking import build_branches, rank_stacked, ranking_grid, stacked_samples
 from tpp_ros.errors import TppError
 from tpp_ros.joint_path import branch_names, JointPath
 from tpp_ros.paper import CONTROL_POINTS
@@ -25,7 +25,7 @@ from tpp_ros.resources import default_robot_path
 from tpp_ros.robot.model import load_robot, robot_from_chain
 from tpp_ros.robot.pose_ik import closed_form_branches, matrix_to_quaternion, rotation_log
 from tpp_ros.robot.serial_chain import chain_from_robot_model
-from tpp_ros.robot.serial_dynamics import serial_frames
+from tpp_ros.robot.serial_dynamics import serial_frames, serial_reduced_dynamics
 from tpp_ros.sampling import evaluate_trajectory
 from tpp_ros.task_path import pose_path_from_poses
 from tpp_ros.tools import cli
@@ -502,3 +502,38 @@ def test_the_ur5e_branches_built_together_equal_each_built_alone():
     built, _, _ = assert_built_together_as_alone(arm, path, grid, branch_names(arm, path),
                                                  1e-10)
     assert len(built) >= 4
+
+
+@pytest.mark.parametrize('name', sorted(URDF))
+def test_reduced_dynamics_reuse_the_task_bias_terms_to_the_bit(name):
+    """m, b, g after JointPath.build (the bias's velocity terms reused) equal a fresh pass.
+
+    Also after the ranking's stacked build (its rates and frames laid end to end), and a
+    q' that differs anywhere gets its own terms.
+    """
+    bot = robot(name)
+    kin, chain = bot.kinematics, bot.kinematics.chain
+    path = pose_path_from_poses(bezier_poses(name))
+    grid = path.grid(200)
+    _, samples = JointPath.build(bot, path, grid.s, piece=grid.piece)
+    assert kin._velocity_of is not None
+    fresh = serial_reduced_dynamics(chain, samples.q, samples.dq, samples.ddq,
+                                    fr=samples.chain)
+    reused = kin.reduced_dynamics(samples.q, samples.dq, samples.ddq, fr=samples.chain)
+    for a, b in zip(fresh, reused):
+        assert np.array_equal(a, b)
+    _, samples = JointPath.build(bot, path, grid.s, piece=grid.piece)
+    other = samples.dq.copy()
+    other[len(other) // 2, 0] += 1e-3
+    moved = serial_reduced_dynamics(chain, samples.q, other, samples.ddq, fr=samples.chain)
+    for a, b in zip(moved, kin.reduced_dynamics(samples.q, other, samples.ddq,
+                                                fr=samples.chain)):
+        assert np.array_equal(a, b)
+    ranking, task = ranking_grid(path, 40, 200)
+    names = branch_names(bot, path)
+    built, _ = build_branches(bot, path, ranking, names, task=task)
+    q, dq, ddq, frames = stacked_samples([built[n][1] for n in names if n in built])
+    assert np.array_equal(kin._velocity_of[2], dq.T)        # the stacked rates: reused
+    fresh = serial_reduced_dynamics(chain, q, dq, ddq, fr=frames)
+    for a, b in zip(fresh, kin.reduced_dynamics(q, dq, ddq, fr=frames)):
+        assert np.array_equal(a, b)

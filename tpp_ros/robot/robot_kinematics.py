@@ -459,7 +459,7 @@ class SerialKinematics:
         known, self._velocity_of = self._velocity_of, None
         terms = None
         if fr is not None and known is not None and known[0].shape == fr.p.shape \
-                and np.array_equal(known[2], dq.T) and np.array_equal(known[0], fr.p) \
+                and np.array_equal(known[2], np.asarray(dq).T) and np.array_equal(known[0], fr.p) \
                 and np.array_equal(known[1], fr.z):
             terms = known[3]
         return serial_reduced_dynamics(self.chain, q, dq, ddq, fr=fr, terms=terms)
