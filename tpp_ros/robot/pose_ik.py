@@ -39,6 +39,8 @@ import numpy as np
 from tpp_ros.errors import TppError
 from tpp_ros.orientation import quaternion_to_matrix
 from tpp_ros.robot.chain import cos_sin, inverse3
+# Angles wrapped to [-pi, pi), (q + pi) % (2 pi) - pi to the bit, without the slow remainder.
+from tpp_ros.robot.kinematics import wrap as _wrap
 from tpp_ros.robot.serial_chain import SerialChain
 from tpp_ros.robot.serial_dynamics import serial_frames, tool_jacobian, tool_pose
 
@@ -111,11 +113,6 @@ class PoseBranch(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- rotations
-
-
-def _wrap(q):
-    """Angles wrapped to [-pi, pi)."""
-    return (q + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def matrix_to_quaternion(R) -> np.ndarray:
@@ -618,7 +615,9 @@ def _solve_closed_form(geo, p, R, names):
     table = UR_BRANCHES if geo.kind == 'ur' else SPHERICAL_BRANCHES
     signs = np.array([table[name] for name in names], dtype=float)    # (k, 3)
     k, N = len(names), len(p)
-    RH = R @ geo.R0.T
+    # R R0^T as one (3 N, 3) x (3, 3) product: the same numbers as the stacked R @ R0.T,
+    # several times faster than its 3 x 3 products one by one.
+    RH = (R.reshape(-1, 3) @ geo.R0.T).reshape(R.shape)
     pH = p - _mv(RH, geo.p0)
     with np.errstate(invalid='ignore', divide='ignore'):
         if geo.kind == 'ur':
