@@ -14,7 +14,8 @@ on the same grid, no spline) and Pinocchio's RNEA (``pin.rnea`` per state, toppr
 ``JointTorqueConstraint`` interface) plus its joint velocity constraint, solved with ``seidel``;
 its time counts its setup (path object, constraint coefficients) and solve, not our joint path.
 Times are medians of repeated runs in this process, ms (best in brackets: the figure least
-disturbed by other jobs on shared cores).
+disturbed by other jobs on shared cores); ours and toppra alternate in a random order per
+repeat, and the median of the per-repeat ratios is printed too.
 """
 
 from __future__ import annotations
@@ -94,18 +95,25 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     robot = load_robot(URDF)
     poses = ur5e_poses(robot)
-    ours(robot, poses, args.grid)                      # warm-up
-    totals, stages = [], {}
-    for _ in range(args.repeat):
-        plan, total = ours(robot, poses, args.grid)
-        totals.append(total)
-        for key, value in plan.timings.items():
-            stages.setdefault(key, []).append(value)
+    plan, _ = ours(robot, poses, args.grid)            # warm-up, and the branch toppra gets
     path = pose_path_from_poses(poses)
     grid = path.grid(args.grid)
     joint_path, _ = JointPath.build(robot, path, grid.s, branch=plan.joint_path.branch,
                                     piece=grid.piece)
-    runs = [toppra_plan(robot, joint_path, grid.s, path.length) for _ in range(args.repeat)]
+    toppra_plan(robot, joint_path, grid.s, path.length)            # warm-up
+    # Paired and interleaved, in a random order per repeat: the VM's speed wanders by up to
+    # 2x within minutes, so the per-repeat ratio is the steady figure.
+    rng = np.random.default_rng(12)
+    totals, stages, runs = [], {}, []
+    for _ in range(args.repeat):
+        for which in rng.permutation(2):
+            if which == 0:
+                plan, total = ours(robot, poses, args.grid)
+                totals.append(total)
+                for key, value in plan.timings.items():
+                    stages.setdefault(key, []).append(value)
+            else:
+                runs.append(toppra_plan(robot, joint_path, grid.s, path.length))
     tp = [r[1] + r[2] for r in runs]
     print(f'machine: {machine_description()}, numpy {np.__version__}, pinocchio '
           f'{pin.__version__}, toppra (seidel)')
@@ -117,6 +125,8 @@ def main(argv=None) -> int:
     print(f'toppra + Pinocchio    median {np.median(tp):8.2f}   best {min(tp):8.2f} '
           f'(setup {np.median([r[1] for r in runs]):.2f}, solve '
           f'{np.median([r[2] for r in runs]):.2f})')
+    print(f'ours / toppra + Pinocchio, median of the per-repeat ratios: '
+          f'{np.median(np.array(totals) / np.array(tp)):.3f}')
     print(f'\ncycle time: ours {plan.cycle_time:.6f} s (branch {plan.joint_path.branch}, '
           f'{plan.nodes.node_count} nodes), toppra {runs[-1][0]:.6f} s')
     return 0
