@@ -398,6 +398,37 @@ def test_auto_on_the_ur5e_is_the_fastest_of_its_eight_branches():
         assert ranking.times[name] == pytest.approx(alone, rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.parametrize('seed', range(4))
+def test_auto_is_the_fastest_branch_on_random_ur5e_pose_paths(seed):
+    """On random UR5e pose Beziers auto's time is the least of the branches planned alone.
+
+    The paths are those of benchmarks/bench_rank_margin.py (bent joint-space curves between
+    random configurations around the table's); where fewer than two branches plan there is
+    nothing to choose and the path is skipped.
+    """
+    arm = robot('ur5e')
+    rng = np.random.default_rng(100 + seed)
+    checked = 0
+    for _ in range(3):
+        q0 = np.array(WAYPOINTS['ur5e'][0]) + rng.uniform(-0.8, 0.8, 6)
+        q1 = np.array(WAYPOINTS['ur5e'][1]) + rng.uniform(-0.8, 0.8, 6)
+        poses = bent_curve_poses(arm, q0, q1)
+        options = PlanOptions(conventional=False)
+        times = {}
+        for name in branch_names(arm, pose_path_from_poses(poses)):
+            try:
+                times[name] = plan_path(arm, poses, replace(options, branch=name)).cycle_time
+            except TppError:
+                continue
+        if len(times) < 2:
+            continue
+        chosen = plan_path(arm, poses, options)
+        assert chosen.cycle_time <= min(times.values()) * (1.0 + 1e-4)
+        assert chosen.cycle_time == pytest.approx(times[chosen.joint_path.branch], rel=1e-12)
+        checked += 1
+    assert checked >= 1
+
+
 def test_the_stacked_segments_join_at_exactly_equal_s():
     """Segment b of the stacked ranking starts exactly where segment b - 1 ends.
 
