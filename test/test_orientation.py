@@ -135,28 +135,26 @@ def test_bezier_angular_velocity_and_acceleration_vs_finite_differences(seed):
     _fd_check(path, _interior(path))
 
 
-@pytest.mark.parametrize('seed', range(3))
-def test_many_samples_and_few_give_the_same_rates(seed):
-    """Quaternion products take two forms by batch size (orientation._LEFT_MAX): they agree."""
-    curve = OrientationCurve(normalize_quaternions(_quats(4, seed)))
-    u = np.linspace(0.0, 1.0, 3001)
+def _assert_parts_agree(curve, samples, parts):
+    """Assert that the rates at u in ``parts`` batches are those of one batch, to rounding."""
+    u = np.linspace(0.0, 1.0, samples)
     whole = curve.evaluate(u)
-    for part in np.array_split(np.arange(len(u)), 100):
+    for part in np.array_split(np.arange(len(u)), parts):
         for big, small in zip(whole, curve.evaluate(u[part])):
             # the same to rounding: a few units in the last place of the largest value
             np.testing.assert_allclose(big[part], small, rtol=0,
                                        atol=1e-13 * np.abs(big).max())
 
 
+@pytest.mark.parametrize('seed', range(3))
+def test_many_samples_and_few_give_the_same_rates(seed):
+    """Quaternion products take two forms by batch size (orientation._LEFT_MAX): they agree."""
+    _assert_parts_agree(OrientationCurve(normalize_quaternions(_quats(4, seed))), 3001, 100)
+
+
 def test_rates_of_very_many_samples_by_components():
     """Beyond orientation._LEFT_MAX numbers also the final rates go component by component."""
-    curve = OrientationCurve(normalize_quaternions(_quats(4, 7)))
-    u = np.linspace(0.0, 1.0, 9001)
-    whole = curve.evaluate(u)
-    for part in np.array_split(np.arange(len(u)), 10):
-        for big, small in zip(whole, curve.evaluate(u[part])):
-            np.testing.assert_allclose(big[part], small, rtol=0,
-                                       atol=1e-13 * np.abs(big).max())
+    _assert_parts_agree(OrientationCurve(normalize_quaternions(_quats(4, 7))), 9001, 10)
 
 
 @pytest.mark.parametrize('seed, spread', [(0, None), (1, None), (2, 0.4), (3, 1e-3)])
