@@ -9,13 +9,24 @@ test/test_urdf_plan.py), torque and velocity limits from the URDF, rest to rest,
 
 Ours is the whole ``plan_path``: task path, IK along the path (closed-form branches), q', q''
 (6x6 Jacobian), m, b, g, the phase plane with refinement and sampling at 10 ms; the stages are
-reported as the planner times them. toppra gets the same joint path (our ``JointPath.evaluate``
-on the same grid, no spline) and Pinocchio's RNEA (``pin.rnea`` per state, toppra's
-``JointTorqueConstraint`` interface) plus its joint velocity constraint, solved with ``seidel``;
-its time counts its setup (path object, constraint coefficients) and solve, not our joint path.
-Times are medians of repeated runs in this process, ms (best in brackets: the figure least
-disturbed by other jobs on shared cores); ours and toppra alternate in a random order per
-repeat, and the median of the per-repeat ratios is printed too.
+reported as the planner times them. It is timed three ways, each as a new request (the plan
+cache empty, the kinematics' values of the last task forgotten: a repeated request would reuse
+them; the robot model is loaded once, as the node does):
+
+- ``from joint state``: ``start_configuration`` at the path start, as the node plans with
+  ``joint_states``: the branch the arm is on is found among all IK branches, then planned;
+- ``branch given``: ``branch=`` the same branch by name;
+- ``auto``: no state known: every IK branch ranked on a coarse grid, the fastest planned (see
+  planner.plan_path).
+
+toppra gets the same joint path (our ``JointPath.evaluate`` on the same grid, no spline) and
+Pinocchio's RNEA (``pin.rnea`` per state, toppra's ``JointTorqueConstraint`` interface) plus
+its joint velocity constraint, solved with ``seidel``; its time counts its setup (path object,
+constraint coefficients) and solve, not our joint path: it is the time of one joint path, as
+ours from the joint state or with the branch given. Times are medians of repeated runs in this
+process, ms (best beside them: the figure least disturbed by other jobs on shared cores); the
+four runs alternate in a random order per repeat, and the median of the per-repeat ratios to
+toppra is printed too.
 """
 
 from __future__ import annotations
@@ -53,12 +64,25 @@ except ImportError:
 URDF = ROOT / 'config' / 'ur5e.urdf'
 
 
-def ours(robot, poses, grid):
-    """One full plan (nothing reused from the plan cache); returns (plan, total ms)."""
+def ours(robot, poses, grid, **options):
+    """One full plan as a first request; returns (plan, total ms).
+
+    The plan cache is emptied and the kinematics forget their last task (they keep its
+    closed-form solutions, frames and velocity terms, which only a repeated request reuses).
+    """
+    forget_last_task(robot)
     plan_cache.clear()
     start = time.perf_counter()
-    plan = plan_path(robot, poses, PlanOptions(grid_points=grid, conventional=False))
+    plan = plan_path(robot, poses, PlanOptions(grid_points=grid, conventional=False,
+                                               **options))
     return plan, (time.perf_counter() - start) * 1e3
+
+
+def forget_last_task(robot):
+    """Drop what the robot's kinematics keep of their last task (a new request's state)."""
+    for name in ('_last_task', '_frames_of', '_inverse_of', '_velocity_of'):
+        if hasattr(robot.kinematics, name):
+            setattr(robot.kinematics, name, None)
 
 
 def toppra_plan(robot, joint_path, s, length):
@@ -96,39 +120,54 @@ def main(argv=None) -> int:
     robot = load_robot(URDF)
     poses = ur5e_poses(robot)
     plan, _ = ours(robot, poses, args.grid)            # warm-up, and the branch toppra gets
+    branch = plan.joint_path.branch
+    modes = {'from joint state': {'start_configuration': tuple(plan.trajectory.q[0])},
+             'branch given': {'branch': branch},
+             'auto': {}}
+    for options in modes.values():
+        ours(robot, poses, args.grid, **options)                          # warm-up
     path = pose_path_from_poses(poses)
     grid = path.grid(args.grid)
-    joint_path, _ = JointPath.build(robot, path, grid.s, branch=plan.joint_path.branch,
-                                    piece=grid.piece)
+    joint_path, _ = JointPath.build(robot, path, grid.s, branch=branch, piece=grid.piece)
     toppra_plan(robot, joint_path, grid.s, path.length)            # warm-up
     # Paired and interleaved, in a random order per repeat: the VM's speed wanders by up to
     # 2x within minutes, so the per-repeat ratio is the steady figure.
     rng = np.random.default_rng(12)
-    totals, stages, runs = [], {}, []
+    totals = {mode: [] for mode in modes}
+    stages = {mode: {} for mode in modes}
+    cycle_times = {}
+    runs = []
     for _ in range(args.repeat):
-        for which in rng.permutation(2):
-            if which == 0:
-                plan, total = ours(robot, poses, args.grid)
-                totals.append(total)
-                for key, value in plan.timings.items():
-                    stages.setdefault(key, []).append(value)
-            else:
+        for which in rng.permutation(len(modes) + 1):
+            if which == len(modes):
                 runs.append(toppra_plan(robot, joint_path, grid.s, path.length))
-    tp = [r[1] + r[2] for r in runs]
+                continue
+            mode = list(modes)[which]
+            plan, total = ours(robot, poses, args.grid, **modes[mode])
+            totals[mode].append(total)
+            cycle_times[mode] = (plan.cycle_time, plan.joint_path.branch)
+            for key, value in plan.timings.items():
+                stages[mode].setdefault(key, []).append(value)
+    tp = np.array([r[1] + r[2] for r in runs])
     print(f'machine: {machine_description()}, numpy {np.__version__}, pinocchio '
           f'{pin.__version__}, toppra (seidel)')
     print(f'problem: UR5e (config/ur5e.urdf), cubic pose Bezier, length {path.length:.4f} m, '
-          f'N = {args.grid}, torque + velocity limits, rest to rest; ms\n')
-    print(f'ours (full plan)      median {np.median(totals):8.2f}   best {min(totals):8.2f}')
-    for key, values in stages.items():
-        print(f'  {key:18s}  median {np.median(values):8.2f}   best {min(values):8.2f}')
-    print(f'toppra + Pinocchio    median {np.median(tp):8.2f}   best {min(tp):8.2f} '
+          f'N = {args.grid}, torque + velocity limits, rest to rest; ms, {args.repeat} '
+          'repeats\n')
+    print(f'{"":38s}{"median":>8s} {"best":>8s} {"/ toppra":>9s}')
+    for mode in modes:
+        ratio = np.median(np.array(totals[mode]) / tp)
+        print(f'ours, {mode:32s}{np.median(totals[mode]):8.2f} {min(totals[mode]):8.2f} '
+              f'{ratio:9.3f}')
+        for key, values in stages[mode].items():
+            print(f'    {key:34s}{np.median(values):8.2f} {min(values):8.2f}')
+    print(f'{"toppra + Pinocchio":38s}{np.median(tp):8.2f} {tp.min():8.2f}    '
           f'(setup {np.median([r[1] for r in runs]):.2f}, solve '
           f'{np.median([r[2] for r in runs]):.2f})')
-    print(f'ours / toppra + Pinocchio, median of the per-repeat ratios: '
-          f'{np.median(np.array(totals) / np.array(tp)):.3f}')
-    print(f'\ncycle time: ours {plan.cycle_time:.6f} s (branch {plan.joint_path.branch}, '
-          f'{plan.nodes.node_count} nodes), toppra {runs[-1][0]:.6f} s')
+    print('("/ toppra": the median of the per-repeat ratios of ours to toppra + Pinocchio)')
+    print('\ncycle time (s): ' + ', '.join(f'{mode} {t:.6f} ({name})'
+                                           for mode, (t, name) in cycle_times.items())
+          + f'; toppra {runs[-1][0]:.6f}; {plan.nodes.node_count} nodes')
     return 0
 
 

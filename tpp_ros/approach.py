@@ -30,13 +30,17 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from tpp_ros.branch_ranking import build_branches, ranking_grid
 from tpp_ros.errors import ErrorKind, TppError
-from tpp_ros.joint_path import branch_names, JointPath, JointSamples
+from tpp_ros.joint_path import branch_names, JointSamples, task_of, TaskSamples
+from tpp_ros.orientation import quaternion_to_matrix
 from tpp_ros.path import Path
 from tpp_ros.planner import branches_refused, Plan, plan_branch, plan_joint_path, \
     PlanOptions, RANK_GRID_POINTS, torque_ratio
+from tpp_ros.robot.kinematics import wrap
 from tpp_ros.robot.model import RobotModel
 from tpp_ros.sampling import Trajectory
+from tpp_ros.task_path import PosePath
 
 #: The ``ik_branch`` of an approach plan (it follows no IK branch).
 APPROACH_BRANCH = 'joint_line'
@@ -241,23 +245,24 @@ class BranchStart:
     error: TppError | None = None
 
 
-def branch_starts(robot: RobotModel, path: Path) -> list:
+def branch_starts(robot: RobotModel, path: Path, grid_points: int = RANK_GRID_POINTS) -> list:
     """Return a :class:`BranchStart` per branch of :func:`branch_names`.
 
-    The joint path is built on RANK_GRID_POINTS intervals (its start configuration does not
-    depend on the grid) with :meth:`JointPath.build`, so a branch that cannot follow the path
-    (unreachable, discontinuous, outside the limits) says why here.
+    The joint paths of all branches are built together on the ranking grid of ``auto``
+    (:func:`tpp_ros.branch_ranking.ranking_grid`: RANK_GRID_POINTS intervals; a branch's
+    start configuration does not depend on the grid) by
+    :func:`tpp_ros.branch_ranking.build_branches`, which refuses a branch exactly as
+    :meth:`JointPath.build` would on its own, so a branch that cannot follow the path
+    (unreachable, discontinuous, outside the limits, singular) says why here. Built one by
+    one, the eight branches of a UR arm cost about twice a whole plan. ``grid_points``: the
+    intervals of the plan to follow: where the path keeps its evaluations, the task is
+    evaluated once on that grid, for these branches and the plan.
     """
-    grid = path.grid(RANK_GRID_POINTS)
-    out = []
-    for name in branch_names(robot):
-        try:
-            _, samples = JointPath.build(robot, path, grid.s, branch=name, piece=grid.piece)
-        except TppError as exc:
-            out.append(BranchStart(name, None, exc))
-            continue
-        out.append(BranchStart(name, samples.q[0].copy()))
-    return out
+    grid, task = ranking_grid(path, min(RANK_GRID_POINTS, grid_points), grid_points)
+    names = branch_names(robot)
+    built, failures = build_branches(robot, path, grid, names, task=task)
+    return [BranchStart(name, None, failures[name]) if name in failures
+            else BranchStart(name, built[name][1].q[0].copy()) for name in names]
 
 
 def check_start_configuration(robot: RobotModel, q) -> np.ndarray:
@@ -301,12 +306,15 @@ def plan_from_configuration(robot: RobotModel, path: Path, options: PlanOptions)
     if options.start_speed != 0.0:
         raise TppError('invalid_input', 'a start configuration is a state at rest: '
                        f'start_speed must be 0, got {options.start_speed!r}')
-    starts = branch_starts(robot, path)
+    tolerance = max(options.start_tolerance, MIN_APPROACH)
+    at_start = _plan_at_start(robot, path, options, q_now, tolerance)
+    if at_start is not None:
+        return at_start
+    starts = branch_starts(robot, path, options.grid_points)
     usable = sorted((s for s in starts if s.q is not None),
                     key=lambda s: float(np.linalg.norm(s.q - q_now)))
     if not usable:
         raise branches_refused({s.name: s.error for s in starts})
-    tolerance = max(options.start_tolerance, MIN_APPROACH)
     nearest = usable[0]
     offset = nearest.q - q_now
     if np.abs(offset).max() <= tolerance:
@@ -338,6 +346,63 @@ def plan_from_configuration(robot: RobotModel, path: Path, options: PlanOptions)
                                                            path_plan.trajectory),
                               start_configuration=q_now)
     raise branches_refused({s.name: failures[s.name] for s in starts})
+
+
+def _plan_at_start(robot, path, options, q_now, tolerance):
+    """Return the plan of the branch the arm is at the start of, if that is plain; else None.
+
+    The usual request from a robot: the arm waits at the path start. Its branch is found
+    without building every branch's joint path (:func:`branch_starts`): the closed form at
+    s = 0 gives each branch's start to whole turns (a branch's fitted start differs from it
+    by whole turns of revolute joints), so the wrapped offsets bound each branch's distance
+    from below. The branch nearest by that bound is planned; its plan is the answer if its
+    first point is within ``tolerance`` of q_now on every joint and no other branch's bound
+    comes as near (then it is the nearest start the full search would find). In every other
+    case (no branch near, a tie, a failure) None: :func:`plan_from_configuration` searches
+    and words the answer as before.
+    """
+    names = branch_names(robot)
+    if len(names) < 2:
+        return None
+    s = np.zeros(1)
+    try:
+        task = _start_pose(path)
+        starts = [(name, q[0]) for name, q in robot.kinematics.candidates(task, s, 'auto')
+                  if isinstance(q, np.ndarray) and name in names]
+    except TppError:
+        return None
+    if not starts:
+        return None
+    offsets = np.array([q - q_now for _, q in starts])
+    offsets[:, robot.revolute] = wrap(offsets[:, robot.revolute])
+    bounds = np.linalg.norm(offsets, axis=1)
+    order = np.argsort(bounds, kind='stable')
+    nearest = int(order[0])
+    if np.abs(offsets[nearest]).max() > tolerance:
+        return None
+    try:
+        plan = plan_branch(robot, path, options, starts[nearest][0])
+    except TppError:
+        return None
+    offset = plan.trajectory.q[0] - q_now
+    others = bounds[order[1:]]
+    if np.abs(offset).max() > tolerance or (
+            others.size and others[0] <= np.linalg.norm(offset)):
+        return None
+    return plan
+
+
+def _start_pose(path) -> TaskSamples:
+    """Return the task path at s = 0 as TaskSamples of one node (its rates left zero).
+
+    A pose path starts at its first control pose (as used: unit quaternion, signs made
+    consistent); evaluating it at one node would cost most of a whole grid's evaluation.
+    """
+    if isinstance(path, PosePath):
+        pose = path.control_poses[0]
+        return TaskSamples(pose[None, :3], quaternion_to_matrix(pose[3:])[None],
+                           np.zeros((1, 6)), np.zeros((1, 6)))
+    return task_of(path, np.zeros(1), np.zeros(1, dtype=int))
 
 
 def _approach(robot, q_now, target, options, branch) -> Plan:
