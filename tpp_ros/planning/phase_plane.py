@@ -305,10 +305,15 @@ def _chunks(count: int):
 
 
 def _step(a, b, x):
-    """Evaluate min_h(a x + b) for finite node values x (K,); a, b are (H, K)."""
+    """Evaluate min_h(a x + b) for finite node values x (K,); a, b are (H, K).
+
+    One (H, K) temporary, added to in place (a x + b would allocate a second one).
+    """
     out = np.empty(len(x))
     for part in _chunks(len(x)):
-        (a[:, part] * x[part] + b[:, part]).min(axis=0, out=out[part])
+        terms = a[:, part] * x[part]
+        terms += b[:, part]
+        terms.min(axis=0, out=out[part])
     return out
 
 
@@ -356,7 +361,10 @@ def _sweep(a, b, cap, x0, stretch_ends=None):
     sweep.
     """
     K = a.shape[1]
-    out = [np.array([x0])]
+    # The values so far; past the current node a stretch is first computed in place, and
+    # the nodes it does not keep are computed again by the next one.
+    xs = np.empty(K + 1)
+    xs[0] = x0
     k, x = 0, x0
     finite_cap = np.minimum(cap, _X_HUGE)
     # Nodes from which the cap itself can be followed to the next node, and the others.
@@ -371,7 +379,7 @@ def _sweep(a, b, cap, x0, stretch_ends=None):
     while k < K:
         if x >= on_cap[k] and ride[k]:
             j = leave[leave.searchsorted(k)] if leave.size and leave[-1] >= k else K
-            out.append(cap[k + 1:j + 1])
+            xs[k + 1:j + 1] = cap[k + 1:j + 1]
             k, x = j, float(cap[j])
             continue
         vals = a[:, k] * x + b[:, k]
@@ -384,33 +392,35 @@ def _sweep(a, b, cap, x0, stretch_ends=None):
         first_unfit = int(fit.argmin())
         if not fit[first_unfit]:
             W = first_unfit
+        seq = xs[k + 1:k + 1 + max(W, 1)]
         if W == 0:
-            seq = vals[h:h + 1]
+            seq[0] = vals[h]
             W = 1
+            capped = seq[0] > above_cap[k + 1]
         else:
-            ah, bh = a[h, k:k + W], b[h, k:k + W]
-            Pc = ah.cumprod()
-            seq = Pc * (x + (bh / Pc).cumsum())
-            # Keep the stretch while the same half-plane stays the binding one (x before
-            # each step, filled in place: a few numpy calls fewer a stretch).
-            prev = np.empty(W)
-            prev[0], prev[1:] = x, seq[:-1]
-            true = np.minimum.reduce(a[:, k:k + W] * prev + b[:, k:k + W])
-            off = true < seq - _ON_CURVE_TOL * (np.abs(true) + 1.0)
+            Pc = a[h, k:k + W].cumprod()
+            np.multiply(Pc, x + (b[h, k:k + W] / Pc).cumsum(), out=seq)
+            # It ends at its first step above the cap if not before: the steps up to there
+            # are checked to keep the stretch while the same half-plane stays the binding
+            # one (at x before each step: xs[k:], in place).
+            above = seq > above_cap[k + 1:k + 1 + W]
+            W = int(above.argmax()) + 1
+            capped = bool(above[W - 1])
+            if not capped:
+                W = len(seq)
+            true = np.minimum.reduce(a[:, k:k + W] * xs[k:k + W] + b[:, k:k + W])
+            off = true < seq[:W] - _ON_CURVE_TOL * (np.abs(true) + 1.0)
             i = int(off.argmax())
             if off[i]:
+                # The steps before it are below the cap; the one it replaces may not be.
                 seq[i] = true[i]
                 W = i + 1
-                seq = seq[:W]
-        above = seq > above_cap[k + 1:k + 1 + W]
-        i = int(above.argmax())
-        if above[i]:
-            W = i + 1
-            seq = np.minimum(seq[:W], cap[k + 1:k + 1 + W])
-        out.append(seq)
+                capped = seq[i] > above_cap[k + 1 + i]
+        if capped:
+            np.minimum(seq[:W], cap[k + 1:k + 1 + W], out=seq[:W])
         k += W
-        x = float(seq[-1])
-    return np.concatenate(out)
+        x = float(xs[k])
+    return xs
 
 
 def interval_violation(poly: IntervalPolygons, x: np.ndarray) -> np.ndarray:
