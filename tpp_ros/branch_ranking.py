@@ -31,8 +31,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tpp_ros.errors import NoProfileOnGrid, TppError
-from tpp_ros.joint_path import frames_joined, frames_part, JointPath, JointSamples, \
-    singularity_free, task_dim, task_of, TaskSamples
+from tpp_ros.joint_path import frames_joined, frames_part, joint_samples, JointPath, \
+    JointSamples, rates, singularity_free, task_dim, task_of, TaskSamples
 from tpp_ros.path import BezierPath, CompositePath
 from tpp_ros.planning.accuracy import interval_error
 from tpp_ros.planning.constraints import build_constraints, ConstraintRows
@@ -176,15 +176,15 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True, task=None)
         frames = _frames_of_all(kin, q, [checked.get(name) for name in order])
         J = kin.task_jacobian(frames, dim)
         sv = kin.smallest_singular_value(J)
-        tiled = TaskSamples(*(None if x is None else np.concatenate([x] * len(order))
-                              for x in task))
         try:
             # A singular branch's q', q'' are not finite; it is refused just below.
             with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
-                samples = JointPath(robot, path, order[0], s, fitted[order[0]])._derivatives(
-                    np.tile(s, len(order)), tiled, q, frames, J)
+                dq, ddq = rates(kin, np.concatenate([task.x_s.T] * len(order), axis=1),
+                                np.concatenate([task.x_ss.T] * len(order), axis=1), frames,
+                                J, dim)
         except np.linalg.LinAlgError:
             order = []                   # an exactly singular Jacobian: each branch alone
+        stack = _Stack(q, dq.T, ddq.T, frames, len(order)) if order else None
         # Only a branch with a low or dipping singular value needs the full check.
         clear = singularity_free(sv.reshape(len(order), per_node)) if order else None
         for k, name in enumerate(order):
@@ -193,7 +193,7 @@ def build_branches(robot, path, grid: Grid, names, lone: bool = True, task=None)
             problem = None if clear[k] else joint_path._singularity(s, piece, sv[nodes],
                                                                     J[..., nodes])
             if problem is None:
-                built[name] = (joint_path, _segment(samples, nodes, s))
+                built[name] = (joint_path, _segment(stack, k, s, task))
             else:
                 failures[name] = problem
     for name in names:
@@ -223,19 +223,42 @@ def _frames_of_all(kin, q, checked):
     return frames_joined([c.branch() for c in checked])
 
 
-def _segment(samples: JointSamples, nodes: slice, s: np.ndarray) -> JointSamples:
-    """Return the samples of one branch out of the stacked ones (its nodes ``nodes``)."""
-    def part(x):
-        return None if x is None else x[nodes]
+@dataclass(frozen=True)
+class _Stack:
+    """The joint paths of ``count`` branches laid end to end, as build_branches made them.
 
-    return JointSamples(s=s, p=samples.p[nodes], p_s=samples.p_s[nodes],
-                        p_ss=samples.p_ss[nodes], q=samples.q[nodes], dq=samples.dq[nodes],
-                        ddq=samples.ddq[nodes], chain=frames_part(samples.chain, nodes),
-                        x_s=part(samples.x_s), x_ss=part(samples.x_ss), R=part(samples.R))
+    q, q', q'' (B N, n) and their frames; each branch's samples are views of its part
+    (:func:`_segment`), and :func:`stacked_samples` takes these back whole.
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    chain: object
+    count: int
+
+
+def _segment(stack: _Stack, k: int, s: np.ndarray, task: TaskSamples) -> JointSamples:
+    """Return the samples of branch k of the stacked ones (views of its nodes)."""
+    nodes = slice(k * len(s), (k + 1) * len(s))
+    samples = joint_samples(s, task, stack.q[nodes], stack.dq[nodes], stack.ddq[nodes],
+                            frames_part(stack.chain, nodes))
+    object.__setattr__(samples, '_stacked', (stack, k))     # derived data, not a field
+    return samples
 
 
 def stacked_samples(samples: list) -> tuple:
-    """Return q, q', q'' (B N, n) and the frames of the samples laid end to end."""
+    """Return q, q', q'' (B N, n) and the frames of the samples laid end to end.
+
+    Samples that are the branches of one build_branches pass, all of them in order, are
+    that pass's arrays (the same numbers, not copied again).
+    """
+    marks = [getattr(x, '_stacked', None) for x in samples]
+    stack = marks[0][0] if marks[0] is not None else None
+    if stack is not None and stack.count == len(samples) and all(
+            mark is not None and mark[0] is stack and mark[1] == k
+            for k, mark in enumerate(marks)):
+        return stack.q, stack.dq, stack.ddq, stack.chain
     return (np.concatenate([x.q for x in samples]), np.concatenate([x.dq for x in samples]),
             np.concatenate([x.ddq for x in samples]),
             frames_joined([x.chain for x in samples]))

@@ -237,25 +237,35 @@ class JointPath:
         return J, sv
 
     def _derivatives(self, s, task, q, fr, J):
-        """Return the samples with q' = J^-1 x_s and q'' = J^-1 (x_ss - J' q') (Eq. 20).
+        """Return the samples with q' = J^-1 x_s and q'' = J^-1 (x_ss - J' q') (Eq. 20)."""
+        dq, ddq = rates(self.kinematics, task.x_s.T, task.x_ss.T, fr, J, self.dim)
+        return joint_samples(s, task, q, dq.T, ddq.T, fr)
 
-        CHUNK nodes at a time, so that the temporaries stay in the CPU cache.
-        """
-        kin = self.kinematics
-        dq = np.empty((J.shape[1], len(s)))
-        ddq = np.empty_like(dq)
-        x_s, x_ss = task.x_s.T, task.x_ss.T
-        for part in _chunks(len(s)):
-            inv = kin.inverse(J[..., part])
-            dq[:, part] = kin.apply(inv, x_s[:, part])
-            bias = kin.task_bias(frames_part(fr, part), dq[:, part], self.dim,
-                                 jacobian=J[..., part])
-            ddq[:, part] = kin.apply(inv, x_ss[:, part] - bias)
-        pose = task.dim == 6
-        return JointSamples(s=s, p=task.p, p_s=task.x_s[:, :3] if pose else task.x_s,
-                            p_ss=task.x_ss[:, :3] if pose else task.x_ss, q=q, dq=dq.T,
-                            ddq=ddq.T, chain=fr, x_s=task.x_s if pose else None,
-                            x_ss=task.x_ss if pose else None, R=task.R)
+
+def rates(kin, x_s, x_ss, fr, J, dim):
+    """Return q' = J^-1 x_s and q'' = J^-1 (x_ss - J' q') (Eq. 20), each (n, N).
+
+    ``x_s``, ``x_ss`` (d, N) the task path's derivatives at the configurations of the
+    frames ``fr``, J their task Jacobians (d, n, N). CHUNK nodes at a time, so that the
+    temporaries stay in the CPU cache.
+    """
+    dq = np.empty((J.shape[1], x_s.shape[1]))
+    ddq = np.empty_like(dq)
+    for part in _chunks(x_s.shape[1]):
+        inv = kin.inverse(J[..., part])
+        dq[:, part] = kin.apply(inv, x_s[:, part])
+        bias = kin.task_bias(frames_part(fr, part), dq[:, part], dim, jacobian=J[..., part])
+        ddq[:, part] = kin.apply(inv, x_ss[:, part] - bias)
+    return dq, ddq
+
+
+def joint_samples(s, task: TaskSamples, q, dq, ddq, fr) -> JointSamples:
+    """Return the JointSamples of the task samples at s and the joint path q, q', q'' (N, n)."""
+    pose = task.dim == 6
+    return JointSamples(s=s, p=task.p, p_s=task.x_s[:, :3] if pose else task.x_s,
+                        p_ss=task.x_ss[:, :3] if pose else task.x_ss, q=q, dq=dq, ddq=ddq,
+                        chain=fr, x_s=task.x_s if pose else None,
+                        x_ss=task.x_ss if pose else None, R=task.R)
 
 
 def _dips(sv: np.ndarray) -> np.ndarray:

@@ -506,7 +506,8 @@ class _Axis:
 
     def turn(self, c, s, x):
         """Rodrigues: x (3, ...) rotated about w by the angle of cosine c and sine s."""
-        return x * c + self.cross(x) * s + self.column * (self.along(x) * (1.0 - c))
+        along = self.along(x) * (1.0 - c)
+        return x * c + self.cross(x) * s + self.w.reshape((3,) + (1,) * along.ndim) * along
 
     def angle(self, u, v):
         """Angle (subproblem 1) of the rotation about w taking u toward v (3, ...)."""
@@ -531,7 +532,7 @@ class _URConstants:
     A5: float              # joint 5's cosine equation: A5 cos q5 + B5 sin q5 = ...
     B5: float
     x: np.ndarray          # (3, 1, 1) a unit vector perpendicular to w2
-    wrist_arm: np.ndarray  # (3, 1, 1) centre - r4
+    x_and_wrist_arm: np.ndarray  # (3, 2, 1, 1) x and the wrist arm centre - r4
     elbow_arm: np.ndarray  # (3, 1, 1) r4 - r3
     nu2_nv2_dz2: float     # subproblem 3 about axis 3 (module text), constant parts
     two_nu_nv: float
@@ -556,7 +557,8 @@ def _ur_constants(geo) -> _URConstants:
         w1_x_w2=np.cross(w[0], w[1])[:, None], c_w2=float(w[1] @ (geo.centre - r[0])),
         w5_w2=w5n, w5_w6=w56, A5=float(w[1] @ w[5]) - w5n * w56,
         B5=float(w[1] @ np.cross(w[4], w[5])), x=_vec(_perp(w[1])),
-        wrist_arm=_vec(geo.centre - r[3]), elbow_arm=_vec(r[3] - r[2]),
+        x_and_wrist_arm=np.stack((_vec(_perp(w[1])), _vec(geo.centre - r[3])), axis=1),
+        elbow_arm=_vec(r[3] - r[2]),
         nu2_nv2_dz2=nu ** 2 + nv ** 2 + dz ** 2, two_nu_nv=max(2.0 * nu * nv, 1e-300),
         t0=float(np.arctan2(w[2] @ np.cross(u3, v3), u3 @ v3)))
     object.__setattr__(geo, '_ur_constants', out)          # derived data, not a field
@@ -593,13 +595,12 @@ def _ur(geo, RH, pH, signs):
     q6 = a6.angle(_times_transposed(RH[:, :, None], R1n), a5.turn(c5, -s5, n))
     c6, s6 = cos_sin(q6)
 
-    def R234(x):
-        """M R6^T R5^T x: the rotation about w2 by the sum of joints 2-4, applied to x."""
-        y = a6.turn(c6, -s6, a5.turn(c5, -s5, x))
-        return a1.turn(c1, -s1, _times(RH[:, :, None], y))
-
-    theta = a2.angle(k.x, R234(k.x))
-    w4 = k.r[0] + a1.turn(c1, -s1, v[:, None]) - R234(k.wrist_arm)  # G1^-1 wt - R234 (c - r4)
+    # M R6^T R5^T, the rotation about w2 by the sum of joints 2-4, applied to x and to the
+    # wrist arm c - r4 at once (3, 2, k, N).
+    y = a6.turn(c6, -s6, a5.turn(c5, -s5, k.x_and_wrist_arm))
+    R234_x, R234_arm = a1.turn(c1, -s1, _times(RH[:, :, None, None], y)).swapaxes(0, 1)
+    theta = a2.angle(k.x, R234_x)
+    w4 = k.r[0] + a1.turn(c1, -s1, v[:, None]) - R234_arm      # G1^-1 wt - R234 (c - r4)
     gap = w4 - k.r[1]
     cos3 = (k.nu2_nv2_dz2 - _dot3(gap, gap)) / k.two_nu_nv
     q3 = k.t0 + elbow * np.arccos(np.clip(cos3, -1.0, 1.0))

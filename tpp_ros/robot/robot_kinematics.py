@@ -287,8 +287,11 @@ def fit_branches(kin, s, qs, which='this IK branch') -> list:
     jump = np.zeros(q.shape[:1] + (0, 0), dtype=bool)
     if len(s) > 2:
         step = np.abs(np.diff(q, axis=2))
-        typical = _median_last(step) + 1e-9
-        jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)      # (B, n, N-1)
+        # No step above JUMP_MIN: none is a jump, whatever the typical steps (the median,
+        # the costly part, is not needed).
+        if not step.max() <= JUMP_MIN:                                  # NaN: the full test
+            typical = _median_last(step) + 1e-9
+            jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)  # (B, n, N-1)
     lo, hi = kin.position_min, kin.position_max
     wraps = rev & np.isfinite(lo) & np.isfinite(hi)
     with np.errstate(invalid='ignore'):
@@ -299,15 +302,17 @@ def fit_branches(kin, s, qs, which='this IK branch') -> list:
     q += np.where(wraps, 2.0 * np.pi * turns, 0.0)[:, :, None]
     bad = (q < (lo - _LIMIT_SLACK)[:, None]) | (q > (hi + _LIMIT_SLACK)[:, None])
     q = np.ascontiguousarray(np.swapaxes(q, 1, 2))                       # (B, N, n)
+    jumps = jump.any(axis=(1, 2)).tolist()
+    leaves = bad.any(axis=(1, 2)).tolist()
     out = []
     for b in range(len(q)):
-        if jump[b].any():
+        if jumps[b]:
             k = int(np.argmax(jump[b].any(axis=0)))          # the first step, then joint
             j = int(np.argmax(jump[b][:, k]))
             out.append((q[b], TppError(ErrorKind.SINGULAR, 'the IK branch is discontinuous '
                                        '(the path crosses a singularity)', s=s[k + 1],
                                        joint=kin.joint_names[j], joint_index=j)))
-        elif bad[b].any():
+        elif leaves[b]:
             j = int(np.argmax(bad[b].any(axis=1)))
             k = int(np.argmax(bad[b][j]))
             unit, scale = ('deg', np.degrees) if kin.revolute[j] else ('m', float)
