@@ -517,23 +517,26 @@ class SerialKinematics:
         kept = None
         if len(names) == 1 or len(s) <= ALL_BRANCHES_BELOW:
             kept = self._kept(task, names)
-            whole = kept.unpolished
-            coarse = {name: whole[name]._replace(q=whole[name].q[every],
-                                                 valid=whole[name].valid[every])
-                      for name in names}
+            solved = kept.unpolished
+            q = np.stack([solved[name].q for name in names])[:, every]
+            valid = np.stack([solved[name].valid for name in names])[:, every]
         else:
             coarse = pose_ik.closed_form_unpolished(chain, task.p[every], task.R[every],
                                                     names)
-        keep = [name for name in names if coarse[name].valid.all()]
+            q = np.stack([coarse[name].q for name in names])
+            valid = np.stack([coarse[name].valid for name in names])
+        complete = valid.all(axis=1)
+        keep = [name for name, whole in zip(names, complete.tolist()) if whole]
         if not keep:
-            worst = max(names, key=lambda name: int(np.argmin(coarse[name].valid)))
-            k = every[int(np.argmin(coarse[worst].valid))]
+            # The branch whose first miss comes last (the first such in names).
+            first_miss = np.argmin(valid, axis=1)
+            k = every[int(first_miss[np.argmax(first_miss)])]
             raise TppError(ErrorKind.UNREACHABLE, 'no IK branch of the arm reaches the pose '
                            f'at {task.p[k].round(4).tolist()}', s=float(s[k]))
         if len(keep) > 1:
             # Shortest travel first (a stable sort, as list.sort: ties keep the order of
             # names).
-            lengths = travels(np.stack([coarse[name].q for name in keep]))
+            lengths = travels(q[complete])
             keep = [keep[k] for k in np.argsort(lengths, kind='stable')]
         return self._solve_branches(task, s, keep, kept)
 
@@ -690,22 +693,24 @@ def _checked_closed_forms(chain, p, R, solutions):
     q_all = np.concatenate([solutions[name].q for name in names]) if len(names) > 1 else \
         solutions[names[0]].q
     frames_all = serial_frames(chain, q_all)
-    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R, np.tile(p, (len(names), 1)),
-                                np.tile(R, (len(names), 1, 1)))
+    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R,
+                                np.concatenate([p] * len(names)), np.concatenate([R] * len(names)))
+    # The nodes of each branch that the closed form solved and its pose check refutes.
+    missed = np.stack([solutions[name].valid for name in names]) & ~agree.reshape(len(names), N)
     out = {}
-    for i, name in enumerate(names):
+    for i, (name, any_missed) in enumerate(zip(names, missed.any(axis=1).tolist())):
         sol = solutions[name]
         part = slice(i * N, (i + 1) * N)
-        q, valid = sol.q, sol.valid.copy()
-        frames = CheckedFrames(frames_all, part)
-        miss = valid & ~agree[part]
-        if miss.any():
-            fix = pose_ik.pose_ik(chain, p[miss], R[miss], q[miss], iterations=2, max_step=0.05)
-            q = q.copy()
-            q[miss] = wrap(fix.q)
-            valid[miss] = fix.converged
-            frames = None
-        out[name] = (pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), frames)
+        if not any_missed:
+            out[name] = (sol, CheckedFrames(frames_all, part))
+            continue
+        miss = missed[i]
+        fix = pose_ik.pose_ik(chain, p[miss], R[miss], sol.q[miss], iterations=2,
+                              max_step=0.05)
+        q, valid = sol.q.copy(), sol.valid.copy()
+        q[miss] = wrap(fix.q)
+        valid[miss] = fix.converged
+        out[name] = (pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), None)
     return out
 
 
