@@ -129,7 +129,12 @@ def _node_count(fr) -> int:
 
 
 def frames_part(fr, part: slice):
-    """Return the frames of the nodes ``part`` of a frames record (views, no copies)."""
+    """Return the frames of the nodes ``part`` of a frames record (views, no copies).
+
+    All of its nodes: the record itself.
+    """
+    if part.start == 0 and part.stop == _node_count(fr) and part.step is None:
+        return fr
     return type(fr)(**{name: getattr(fr, name) if name in _UNBATCHED
                        else getattr(fr, name)[..., part] for name in fr.__dataclass_fields__})
 
@@ -232,9 +237,10 @@ class JointPath:
         kin = self.kinematics
         parts = [kin.task_jacobian(frames_part(fr, part), self.dim)
                  for part in _chunks(_node_count(fr))]
-        J = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=-1)
-        sv = np.concatenate([kin.smallest_singular_value(Jp) for Jp in parts])
-        return J, sv
+        if len(parts) == 1:
+            return parts[0], kin.smallest_singular_value(parts[0])
+        return (np.concatenate(parts, axis=-1),
+                np.concatenate([kin.smallest_singular_value(Jp) for Jp in parts]))
 
     def _derivatives(self, s, task, q, fr, J):
         """Return the samples with q' = J^-1 x_s and q'' = J^-1 (x_ss - J' q') (Eq. 20)."""
@@ -249,9 +255,14 @@ def rates(kin, x_s, x_ss, fr, J, dim):
     frames ``fr``, J their task Jacobians (d, n, N). CHUNK nodes at a time, so that the
     temporaries stay in the CPU cache.
     """
-    dq = np.empty((J.shape[1], x_s.shape[1]))
+    count = x_s.shape[1]
+    if count <= CHUNK:                   # one chunk: no parts to cut and fill
+        inv = kin.inverse(J)
+        dq = kin.apply(inv, x_s)
+        return dq, kin.apply(inv, x_ss - kin.task_bias(fr, dq, dim, jacobian=J))
+    dq = np.empty((J.shape[1], count))
     ddq = np.empty_like(dq)
-    for part in _chunks(x_s.shape[1]):
+    for part in _chunks(count):
         inv = kin.inverse(J[..., part])
         dq[:, part] = kin.apply(inv, x_s[:, part])
         bias = kin.task_bias(frames_part(fr, part), dq[:, part], dim, jacobian=J[..., part])

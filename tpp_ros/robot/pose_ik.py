@@ -624,7 +624,7 @@ def _solve_closed_form(geo, p, R, names):
         if geo.kind == 'ur':
             q, margin = _ur(geo, np.ascontiguousarray(np.transpose(RH, (1, 2, 0))), pH.T,
                             tuple(signs[:, i, None] for i in range(3)))
-            q = np.ascontiguousarray(np.moveaxis(q, 0, -1))
+            q = np.ascontiguousarray(q.transpose(1, 2, 0))
         else:
             rows = np.repeat(signs, N, axis=0)
             q, margin = _spherical(geo, np.tile(RH, (k, 1, 1)), np.tile(pH, (k, 1)),
@@ -791,7 +791,7 @@ def inverse6(J6) -> np.ndarray:
     if not blocks.all():
         lu = ~blocks
         inv[..., lu] = np.moveaxis(np.linalg.inv(np.moveaxis(J6[..., lu], -1, 0)), 0, -1)
-    return np.moveaxis(inv, -1, 0)
+    return inv.transpose(2, 0, 1)
 
 
 def smallest_singular_values(J6) -> np.ndarray:

@@ -181,8 +181,12 @@ def tool_jacobian(chain: SerialChain, fr: SerialFrames) -> np.ndarray:
     velocity (1, or 0 for prismatic joints).
     """
     z = fr.z
-    rev = chain.revolute[None, :, None]
     J = np.empty((6,) + z.shape[1:])
+    if chain.revolute.all():
+        J[:3] = cross3(z, fr.tool_p[:, None] - fr.p)
+        J[3:] = z
+        return J
+    rev = chain.revolute[None, :, None]
     J[:3] = np.where(rev, cross3(z, fr.tool_p[:, None] - fr.p), z)
     J[3:] = np.where(rev, z, 0.0)
     return J
