@@ -155,6 +155,12 @@ def test_unpolished_branches_at_once_are_each_branch_alone(robot):
         alone = ik.closed_form_unpolished(robot, p, R, (name,))[name]
         np.testing.assert_array_equal(alone.q, together[name].q)
         np.testing.assert_array_equal(alone.valid, together[name].valid)
+    # Subsets in any order (the UR form solves each shoulder-wrist pair once for them all).
+    for subset in (names[::2], names[::-1], names[1:4]):
+        some = ik.closed_form_unpolished(robot, p, R, subset)
+        for name in subset:
+            np.testing.assert_array_equal(some[name].q, together[name].q)
+            np.testing.assert_array_equal(some[name].margin, together[name].margin)
 
 
 def test_quaternions_and_matrices_agree(ur5e):

@@ -32,6 +32,7 @@ Only chains of exactly 6 joints are supported for a pose task (:func:`check_pose
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -569,8 +570,10 @@ def _ur(geo, RH, pH, signs):
     """Solve the UR closed form for k sign sets at N poses, component first.
 
     ``RH`` (3, 3, N) and ``pH`` (3, N) are the tool pose relative to its pose at q = 0,
-    ``signs`` the (shoulder, elbow, wrist) root signs, 3 arrays (k, 1). Returns q (6, k, N)
-    and the margin (k, N). Joint 1 from the plane of the parallel axes
+    ``signs`` the root signs (:func:`_ur_signs`). Returns q (6, k, N) and the margin (k,
+    N). Everything before joint 3 depends on the shoulder and wrist signs alone: it is
+    solved once for each of their u pairs and spread to the k sign sets (the elbow's) at
+    joint 3. Joint 1 from the plane of the parallel axes
     2-4 through the wrist point (a cosine equation), joint 5 from the tool z axis, joint 6 and
     the sum of joints 2-4 from the remaining rotation (subproblem 1), joint 3 from the
     distance of axes 2 and 4 (subproblem 3) and joint 2 from the elbow position. The
@@ -580,12 +583,12 @@ def _ur(geo, RH, pH, signs):
     k = _ur_constants(geo)
     a1, a2, a3, _, a5, a6 = k.axes
     n = a2.column
-    shoulder, elbow, wrist = signs
+    shoulder, wrist, elbow, spread = signs
     wt = _times(RH, k.centre) + pH                                     # wrist point (3, N)
     v = wt - k.r[0][:, 0]
     v_w1 = _dot3(v, a1.column[:, 0])
     q1, m1 = _cosine_equation(_dot3(v, n[:, 0]) - k.w1_w2 * v_w1, _dot3(v, k.w1_x_w2),
-                              k.c_w2 - k.w1_w2 * v_w1, shoulder)       # (k, N)
+                              k.c_w2 - k.w1_w2 * v_w1, shoulder)       # (u, N)
     c1, s1 = cos_sin(q1)
     R1n = a1.turn(c1, s1, n)                                           # R1 w2
     L = _dot3(R1n, _times(RH, a6.column[:, 0])[:, None])
@@ -603,29 +606,52 @@ def _ur(geo, RH, pH, signs):
     w4 = k.r[0] + a1.turn(c1, -s1, v[:, None]) - R234_arm      # G1^-1 wt - R234 (c - r4)
     gap = w4 - k.r[1]
     cos3 = (k.nu2_nv2_dz2 - _dot3(gap, gap)) / k.two_nu_nv
+    margin = np.minimum(m1, m5)
+    if spread is not None:               # (u, N) rows to the k sign sets
+        q1, q5, q6, theta, margin = q1[spread], q5[spread], q6[spread], theta[spread], \
+            margin[spread]
+        gap, cos3 = gap[:, spread], cos3[spread]
     q3 = k.t0 + elbow * np.arccos(np.clip(cos3, -1.0, 1.0))
     m3 = 1.0 - np.abs(cos3)
     p4 = k.r[2] + a3.turn(*cos_sin(q3), k.elbow_arm)
     q2 = a2.angle(p4 - k.r[1], gap)
     q4 = k.sgn[3] * (theta - k.sgn[1] * q2 - k.sgn[2] * q3)
-    return np.array([q1, q2, q3, q4, q5, q6]), np.minimum(np.minimum(m1, m5), m3)
+    return np.array([q1, q2, q3, q4, q5, q6]), np.minimum(margin, m3)
+
+
+@functools.lru_cache(maxsize=64)
+def _ur_signs(names: tuple) -> tuple:
+    """Root signs of the UR branches ``names`` for :func:`_ur`.
+
+    (shoulder, wrist) of each distinct pair, in order of first use, (u, 1) each; the elbow
+    sign of each branch (k, 1); the pair of each branch (k,), or None where the pairs are
+    the branches (u = k, in order). Read-only, kept per names.
+    """
+    signs = [UR_BRANCHES[name] for name in names]
+    pairs = list(dict.fromkeys((shoulder, wrist) for shoulder, _, wrist in signs))
+    arrays = [np.array([[shoulder] for shoulder, _ in pairs]),
+              np.array([[wrist] for _, wrist in pairs]),
+              np.array([[elbow] for _, elbow, _ in signs]),
+              np.array([pairs.index((shoulder, wrist)) for shoulder, _, wrist in signs])]
+    for array in arrays:
+        array.flags.writeable = False
+    return tuple(arrays[:3]) + (None if len(pairs) == len(signs) else arrays[3],)
 
 
 def _solve_closed_form(geo, p, R, names):
     """Return q (k, N, 6) (NaN-free, wrapped) and the margin (k, N) of ``names`` at once."""
-    table = UR_BRANCHES if geo.kind == 'ur' else SPHERICAL_BRANCHES
-    signs = np.array([table[name] for name in names], dtype=float)    # (k, 3)
     k, N = len(names), len(p)
     # R R0^T as one (3 N, 3) x (3, 3) product: the same numbers as the stacked R @ R0.T,
     # several times faster than its 3 x 3 products one by one.
     RH = (R.reshape(-1, 3) @ geo.R0.T).reshape(R.shape)
-    pH = p - _mv(RH, geo.p0)
+    pH = p - np.einsum('nij,j->ni', RH, geo.p0)          # _mv(RH, p0) to the bit
     with np.errstate(invalid='ignore', divide='ignore'):
         if geo.kind == 'ur':
             q, margin = _ur(geo, np.ascontiguousarray(np.transpose(RH, (1, 2, 0))), pH.T,
-                            tuple(signs[:, i, None] for i in range(3)))
+                            _ur_signs(tuple(names)))
             q = np.ascontiguousarray(q.transpose(1, 2, 0))
         else:
+            signs = np.array([SPHERICAL_BRANCHES[name] for name in names], dtype=float)
             rows = np.repeat(signs, N, axis=0)
             q, margin = _spherical(geo, np.tile(RH, (k, 1, 1)), np.tile(pH, (k, 1)),
                                    (rows[:, 0], rows[:, 1], rows[:, 2]))
