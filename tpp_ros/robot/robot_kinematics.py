@@ -88,13 +88,14 @@ def coarse_nodes(N: int) -> np.ndarray:
     return _coarse_nodes(int(N))
 
 
-def smallest_singular_value3(J: np.ndarray) -> np.ndarray:
+def smallest_singular_value3(J: np.ndarray, det: np.ndarray | None = None) -> np.ndarray:
     """Smallest singular value (N,) of 3x3 Jacobians (3, 3, N).
 
     sigma_min >= 2 |det J| / |J|_F^2 is cheap; the SVD is only taken where that bound is
-    below the acceptance threshold.
+    below the acceptance threshold. ``det``: the determinants of J, if at hand (as
+    ``inverse3`` and ``det3`` have them).
     """
-    det = det3(J)
+    det = det3(J) if det is None else det
     frob2 = (J * J).reshape(9, -1).sum(axis=0)
     bound = 2.0 * np.abs(det) / np.maximum(frob2, 1e-300)
     low = bound < _SVD_BELOW * MIN_SINGULAR_VALUE
@@ -130,6 +131,7 @@ class DHKinematics:
         self.revolute = robot.revolute
         self.position_min = robot.position_min
         self.position_max = robot.position_max
+        self._inverse_of = None   # (J, J^-1) of the last singular values
 
     def task_dims(self):
         """Task dimensions this kinematics can follow."""
@@ -161,7 +163,14 @@ class DHKinematics:
         return end_point_bias(self.robot, fr, dq, jacobian)
 
     def inverse(self, J):
-        """Return the batched inverse of J (3, 3, N)."""
+        """Return the batched inverse of J (3, 3, N).
+
+        The inverse that :meth:`smallest_singular_value` just formed for the same
+        Jacobians, if it did.
+        """
+        known, self._inverse_of = self._inverse_of, None
+        if known is not None and _same_array(J, known[0]):
+            return known[1]
         return inverse3(J)[0]
 
     def apply(self, inv, v):
@@ -169,8 +178,14 @@ class DHKinematics:
         return matvec3(inv, v)
 
     def smallest_singular_value(self, J):
-        """Smallest singular value (N,) of the task Jacobians."""
-        return smallest_singular_value3(J)
+        """Smallest singular value (N,) of the task Jacobians.
+
+        Its bound needs det J, which the adjugate inverse forms on the way: the inverse is
+        kept for :meth:`inverse` (q' and q'' need it next).
+        """
+        inv, det = inverse3(J)
+        self._inverse_of = (J, inv)
+        return smallest_singular_value3(J, det)
 
     def reduced_dynamics(self, q, dq, ddq, fr=None):
         """m, b, g of Eq. 21, each (N, n)."""
