@@ -475,12 +475,15 @@ class SerialKinematics:
 
         The velocity terms of the last :meth:`task_bias` are reused where it had the same
         frames (joint origins and axes) and rates dq: the ranking's and the plan's q', q''.
+        Frames are compared by their memory first (the same record: frames are not changed
+        in place), then by their numbers.
         """
         known, self._velocity_of = self._velocity_of, None
         terms = None
         if fr is not None and known is not None and known[0].shape == fr.p.shape \
-                and np.array_equal(known[2], np.asarray(dq).T) and np.array_equal(known[0], fr.p) \
-                and np.array_equal(known[1], fr.z):
+                and np.array_equal(known[2], np.asarray(dq).T) \
+                and all(_same_array(a, b) or np.array_equal(a, b)
+                        for a, b in ((known[0], fr.p), (known[1], fr.z))):
             terms = known[3]
         return serial_reduced_dynamics(self.chain, q, dq, ddq, fr=fr, terms=terms)
 
