@@ -5,7 +5,8 @@ own steps and its ends at rest (``steps`` and ``rest_nodes`` of time_optimal_pro
 time and row error per branch are then those of the branch planned alone on the same grid,
 exactly, on a ranking grid and on a requested one, with stops inside the path too.
 ``Puma3rGeometry.branches`` solves all four closed-form branches at once, each as
-``branch`` has it, and ``auto``'s order is the least travel first.
+``branch`` has it, and ``auto``'s order is the least travel first. The stacked build's
+arrays go to the ranking as they are; the kept 3x3 inverse is the same Jacobians' own.
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ from planning_fixtures import ROBOT
 import pytest
 
 from tpp_ros import planner
-from tpp_ros.branch_ranking import build_branches, rank_stacked
+from tpp_ros.branch_ranking import build_branches, rank_stacked, stacked_samples
 from tpp_ros.joint_path import branch_names, task_of
 from tpp_ros.path import path_from_points
 from tpp_ros.planner import PlanOptions
+from tpp_ros.robot.chain import inverse3
 from tpp_ros.robot.inverse_kinematics import Puma3rGeometry, PUMA_BRANCHES
-from tpp_ros.robot.robot_kinematics import coarse_nodes, travel
+from tpp_ros.robot.robot_kinematics import coarse_nodes, smallest_singular_value3, travel
 
 FAST = PlanOptions(conventional=False)
 PATHS = {
@@ -70,3 +72,40 @@ def test_auto_candidates_are_every_branch_least_travel_first(name):
     assert travels == sorted(travels)
     for branch, q in candidates:
         np.testing.assert_array_equal(q, geometry.branch(branch).q)
+
+
+def test_the_stacked_samples_of_a_build_are_its_pass_or_else_joined():
+    """stacked_samples: all of a build's branches in order are its pass's arrays, as laid.
+
+    Any other selection (a subset, another order) is the samples joined; both are the
+    branches' own numbers end to end.
+    """
+    path = path_from_points(np.array(PATHS['line_four_branches'], dtype=float))
+    grid = path.grid(planner.RANK_GRID_POINTS)
+    built, _ = build_branches(ROBOT, path, grid, branch_names(ROBOT))
+    names = list(built)
+    assert len(names) >= 3
+    for chosen in (names, names[::-1], names[1:]):
+        samples = [built[n][1] for n in chosen]
+        q, dq, ddq, frames = stacked_samples(samples)
+        for got, field in ((q, 'q'), (dq, 'dq'), (ddq, 'ddq')):
+            np.testing.assert_array_equal(
+                got, np.concatenate([getattr(x, field) for x in samples]))
+        np.testing.assert_array_equal(frames.o, np.concatenate([x.chain.o for x in samples],
+                                                               axis=-1))
+    whole = stacked_samples([built[n][1] for n in names])
+    assert all(np.shares_memory(a, b) for a, b in zip(whole[:3], (
+        built[names[0]][1].q, built[names[0]][1].dq, built[names[0]][1].ddq)))
+
+
+def test_the_kept_3x3_inverse_is_the_adjugate_of_the_same_jacobians():
+    """DHKinematics: the singular values' inverse serves q' only for the same Jacobians."""
+    kin = ROBOT.kinematics
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(3, 3, 50))
+    other = J.copy()
+    np.testing.assert_array_equal(kin.smallest_singular_value(J), smallest_singular_value3(J))
+    np.testing.assert_array_equal(kin.inverse(J), inverse3(J)[0])
+    other[0, 0] += 1.0
+    kin.smallest_singular_value(J)
+    np.testing.assert_array_equal(kin.inverse(other), inverse3(other)[0])
