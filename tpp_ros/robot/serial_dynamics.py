@@ -131,8 +131,7 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
     for j in range(n):
         C, t = k.C[j], k.t[j]
         if j == 0:
-            G = np.broadcast_to(C[:, :, None], (3, 3, N))
-            base = np.broadcast_to(t[:, None], (3, N))
+            G, base = C[:, :, None], t[:, None]              # broadcast over the N nodes
         else:
             # F C and p + F t, skipping an exact identity C or zero t (parallel axes, as
             # on the UR elbow and wrist 1): the same numbers. F C row by row of F, as
