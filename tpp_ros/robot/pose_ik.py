@@ -505,10 +505,18 @@ class _Axis:
         """Return w x x for vectors x (3, ...)."""
         return (self.skew @ x.reshape(3, -1)).reshape(x.shape)
 
-    def turn(self, c, s, x):
-        """Rodrigues: x (3, ...) rotated about w by the angle of cosine c and sine s."""
-        along = self.along(x) * (1.0 - c)
-        return x * c + self.cross(x) * s + self.w.reshape((3,) + (1,) * along.ndim) * along
+    def parts(self, x):
+        """Return (w x x, w . x) for vectors x (3, ...): what :meth:`turn` needs of x."""
+        return self.cross(x), self.along(x)
+
+    def turn(self, c, s, x, parts=None):
+        """Rodrigues: x (3, ...) rotated about w by the angle of cosine c and sine s.
+
+        ``parts``: :meth:`parts` of x, kept for a constant x.
+        """
+        cross, along = self.parts(x) if parts is None else parts
+        along = along * (1.0 - c)
+        return x * c + cross * s + self.w.reshape((3,) + (1,) * along.ndim) * along
 
     def angle(self, u, v):
         """Angle (subproblem 1) of the rotation about w taking u toward v (3, ...)."""
@@ -535,6 +543,12 @@ class _URConstants:
     x: np.ndarray          # (3, 1, 1) a unit vector perpendicular to w2
     x_and_wrist_arm: np.ndarray  # (3, 2, 1, 1) x and the wrist arm centre - r4
     elbow_arm: np.ndarray  # (3, 1, 1) r4 - r3
+    # _Axis.parts of the constant vectors the closed form turns: w2 about axes 1 and 5,
+    # x and the wrist arm about axis 5, the elbow arm about axis 3.
+    w2_about_1: tuple
+    w2_about_5: tuple
+    x_and_wrist_arm_about_5: tuple
+    elbow_arm_about_3: tuple
     nu2_nv2_dz2: float     # subproblem 3 about axis 3 (module text), constant parts
     two_nu_nv: float
     t0: float
@@ -552,14 +566,19 @@ def _ur_constants(geo) -> _URConstants:
     v3 = v3 - (v3 @ w[2]) * w[2]
     nu, nv = np.linalg.norm(u3), np.linalg.norm(v3)
     w5n, w56 = float(w[4] @ w[1]), float(w[4] @ w[5])
+    axes = tuple(_Axis(a) for a in w)
+    x_and_wrist_arm = np.stack((_vec(_perp(w[1])), _vec(geo.centre - r[3])), axis=1)
+    elbow_arm = _vec(r[3] - r[2])
     out = _URConstants(
-        axes=tuple(_Axis(a) for a in w), r=tuple(_vec(a) for a in r), sgn=w @ w[1],
+        axes=axes, r=tuple(_vec(a) for a in r), sgn=w @ w[1],
         centre=geo.centre[:, None], w1_w2=float(w[0] @ w[1]),
         w1_x_w2=np.cross(w[0], w[1])[:, None], c_w2=float(w[1] @ (geo.centre - r[0])),
         w5_w2=w5n, w5_w6=w56, A5=float(w[1] @ w[5]) - w5n * w56,
         B5=float(w[1] @ np.cross(w[4], w[5])), x=_vec(_perp(w[1])),
-        x_and_wrist_arm=np.stack((_vec(_perp(w[1])), _vec(geo.centre - r[3])), axis=1),
-        elbow_arm=_vec(r[3] - r[2]),
+        x_and_wrist_arm=x_and_wrist_arm, elbow_arm=elbow_arm,
+        w2_about_1=axes[0].parts(axes[1].column), w2_about_5=axes[4].parts(axes[1].column),
+        x_and_wrist_arm_about_5=axes[4].parts(x_and_wrist_arm),
+        elbow_arm_about_3=axes[2].parts(elbow_arm),
         nu2_nv2_dz2=nu ** 2 + nv ** 2 + dz ** 2, two_nu_nv=max(2.0 * nu * nv, 1e-300),
         t0=float(np.arctan2(w[2] @ np.cross(u3, v3), u3 @ v3)))
     object.__setattr__(geo, '_ur_constants', out)          # derived data, not a field
@@ -590,17 +609,17 @@ def _ur(geo, RH, pH, signs):
     q1, m1 = _cosine_equation(_dot3(v, n[:, 0]) - k.w1_w2 * v_w1, _dot3(v, k.w1_x_w2),
                               k.c_w2 - k.w1_w2 * v_w1, shoulder)       # (u, N)
     c1, s1 = cos_sin(q1)
-    R1n = a1.turn(c1, s1, n)                                           # R1 w2
+    R1n = a1.turn(c1, s1, n, k.w2_about_1)                             # R1 w2
     L = _dot3(R1n, _times(RH, a6.column[:, 0])[:, None])
     q5, m5 = _cosine_equation(k.A5, k.B5, L - k.w5_w2 * k.w5_w6, wrist)
     c5, s5 = cos_sin(q5)
     # M = R1^T RH = R234 R5 R6: joint 6 takes M^T w2 to R5^T w2 about axis 6.
-    q6 = a6.angle(_times_transposed(RH[:, :, None], R1n), a5.turn(c5, -s5, n))
+    q6 = a6.angle(_times_transposed(RH[:, :, None], R1n), a5.turn(c5, -s5, n, k.w2_about_5))
     c6, s6 = cos_sin(q6)
 
     # M R6^T R5^T, the rotation about w2 by the sum of joints 2-4, applied to x and to the
     # wrist arm c - r4 at once (3, 2, k, N).
-    y = a6.turn(c6, -s6, a5.turn(c5, -s5, k.x_and_wrist_arm))
+    y = a6.turn(c6, -s6, a5.turn(c5, -s5, k.x_and_wrist_arm, k.x_and_wrist_arm_about_5))
     R234_x, R234_arm = a1.turn(c1, -s1, _times(RH[:, :, None, None], y)).swapaxes(0, 1)
     theta = a2.angle(k.x, R234_x)
     w4 = k.r[0] + a1.turn(c1, -s1, v[:, None]) - R234_arm      # G1^-1 wt - R234 (c - r4)
@@ -613,7 +632,7 @@ def _ur(geo, RH, pH, signs):
         gap, cos3 = gap[:, spread], cos3[spread]
     q3 = k.t0 + elbow * np.arccos(np.clip(cos3, -1.0, 1.0))
     m3 = 1.0 - np.abs(cos3)
-    p4 = k.r[2] + a3.turn(*cos_sin(q3), k.elbow_arm)
+    p4 = k.r[2] + a3.turn(*cos_sin(q3), k.elbow_arm, k.elbow_arm_about_3)
     q2 = a2.angle(p4 - k.r[1], gap)
     q4 = k.sgn[3] * (theta - k.sgn[1] * q2 - k.sgn[2] * q3)
     return np.array([q1, q2, q3, q4, q5, q6]), np.minimum(margin, m3)
