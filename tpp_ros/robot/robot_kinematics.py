@@ -711,8 +711,9 @@ def _checked_closed_forms(chain, p, R, solutions):
     q_all = np.concatenate([solutions[name].q for name in names]) if len(names) > 1 else \
         solutions[names[0]].q
     frames_all = serial_frames(chain, q_all)
-    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R,
-                                np.concatenate([p] * len(names)), np.concatenate([R] * len(names)))
+    p_all, R_all = (np.concatenate([p] * len(names)), np.concatenate([R] * len(names))) \
+        if len(names) > 1 else (p, R)
+    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R, p_all, R_all)
     # The nodes of each branch that the closed form solved and its pose check refutes.
     missed = np.stack([solutions[name].valid for name in names]) & ~agree.reshape(len(names), N)
     out = {}
