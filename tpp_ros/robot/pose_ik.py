@@ -32,6 +32,7 @@ Only chains of exactly 6 joints are supported for a pose task (:func:`check_pose
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -504,9 +505,18 @@ class _Axis:
         """Return w x x for vectors x (3, ...)."""
         return (self.skew @ x.reshape(3, -1)).reshape(x.shape)
 
-    def turn(self, c, s, x):
-        """Rodrigues: x (3, ...) rotated about w by the angle of cosine c and sine s."""
-        return x * c + self.cross(x) * s + self.column * (self.along(x) * (1.0 - c))
+    def parts(self, x):
+        """Return (w x x, w . x) for vectors x (3, ...): what :meth:`turn` needs of x."""
+        return self.cross(x), self.along(x)
+
+    def turn(self, c, s, x, parts=None):
+        """Rodrigues: x (3, ...) rotated about w by the angle of cosine c and sine s.
+
+        ``parts``: :meth:`parts` of x, kept for a constant x.
+        """
+        cross, along = self.parts(x) if parts is None else parts
+        along = along * (1.0 - c)
+        return x * c + cross * s + self.w.reshape((3,) + (1,) * along.ndim) * along
 
     def angle(self, u, v):
         """Angle (subproblem 1) of the rotation about w taking u toward v (3, ...)."""
@@ -531,8 +541,14 @@ class _URConstants:
     A5: float              # joint 5's cosine equation: A5 cos q5 + B5 sin q5 = ...
     B5: float
     x: np.ndarray          # (3, 1, 1) a unit vector perpendicular to w2
-    wrist_arm: np.ndarray  # (3, 1, 1) centre - r4
+    x_and_wrist_arm: np.ndarray  # (3, 2, 1, 1) x and the wrist arm centre - r4
     elbow_arm: np.ndarray  # (3, 1, 1) r4 - r3
+    # _Axis.parts of the constant vectors the closed form turns: w2 about axes 1 and 5,
+    # x and the wrist arm about axis 5, the elbow arm about axis 3.
+    w2_about_1: tuple
+    w2_about_5: tuple
+    x_and_wrist_arm_about_5: tuple
+    elbow_arm_about_3: tuple
     nu2_nv2_dz2: float     # subproblem 3 about axis 3 (module text), constant parts
     two_nu_nv: float
     t0: float
@@ -550,13 +566,19 @@ def _ur_constants(geo) -> _URConstants:
     v3 = v3 - (v3 @ w[2]) * w[2]
     nu, nv = np.linalg.norm(u3), np.linalg.norm(v3)
     w5n, w56 = float(w[4] @ w[1]), float(w[4] @ w[5])
+    axes = tuple(_Axis(a) for a in w)
+    x_and_wrist_arm = np.stack((_vec(_perp(w[1])), _vec(geo.centre - r[3])), axis=1)
+    elbow_arm = _vec(r[3] - r[2])
     out = _URConstants(
-        axes=tuple(_Axis(a) for a in w), r=tuple(_vec(a) for a in r), sgn=w @ w[1],
+        axes=axes, r=tuple(_vec(a) for a in r), sgn=w @ w[1],
         centre=geo.centre[:, None], w1_w2=float(w[0] @ w[1]),
         w1_x_w2=np.cross(w[0], w[1])[:, None], c_w2=float(w[1] @ (geo.centre - r[0])),
         w5_w2=w5n, w5_w6=w56, A5=float(w[1] @ w[5]) - w5n * w56,
         B5=float(w[1] @ np.cross(w[4], w[5])), x=_vec(_perp(w[1])),
-        wrist_arm=_vec(geo.centre - r[3]), elbow_arm=_vec(r[3] - r[2]),
+        x_and_wrist_arm=x_and_wrist_arm, elbow_arm=elbow_arm,
+        w2_about_1=axes[0].parts(axes[1].column), w2_about_5=axes[4].parts(axes[1].column),
+        x_and_wrist_arm_about_5=axes[4].parts(x_and_wrist_arm),
+        elbow_arm_about_3=axes[2].parts(elbow_arm),
         nu2_nv2_dz2=nu ** 2 + nv ** 2 + dz ** 2, two_nu_nv=max(2.0 * nu * nv, 1e-300),
         t0=float(np.arctan2(w[2] @ np.cross(u3, v3), u3 @ v3)))
     object.__setattr__(geo, '_ur_constants', out)          # derived data, not a field
@@ -567,8 +589,10 @@ def _ur(geo, RH, pH, signs):
     """Solve the UR closed form for k sign sets at N poses, component first.
 
     ``RH`` (3, 3, N) and ``pH`` (3, N) are the tool pose relative to its pose at q = 0,
-    ``signs`` the (shoulder, elbow, wrist) root signs, 3 arrays (k, 1). Returns q (6, k, N)
-    and the margin (k, N). Joint 1 from the plane of the parallel axes
+    ``signs`` the root signs (:func:`_ur_signs`). Returns q (6, k, N) and the margin (k,
+    N). Everything before joint 3 depends on the shoulder and wrist signs alone: it is
+    solved once for each of their u pairs and spread to the k sign sets (the elbow's) at
+    joint 3. Joint 1 from the plane of the parallel axes
     2-4 through the wrist point (a cosine equation), joint 5 from the tool z axis, joint 6 and
     the sum of joints 2-4 from the remaining rotation (subproblem 1), joint 3 from the
     distance of axes 2 and 4 (subproblem 3) and joint 2 from the elbow position. The
@@ -578,53 +602,75 @@ def _ur(geo, RH, pH, signs):
     k = _ur_constants(geo)
     a1, a2, a3, _, a5, a6 = k.axes
     n = a2.column
-    shoulder, elbow, wrist = signs
+    shoulder, wrist, elbow, spread = signs
     wt = _times(RH, k.centre) + pH                                     # wrist point (3, N)
     v = wt - k.r[0][:, 0]
     v_w1 = _dot3(v, a1.column[:, 0])
     q1, m1 = _cosine_equation(_dot3(v, n[:, 0]) - k.w1_w2 * v_w1, _dot3(v, k.w1_x_w2),
-                              k.c_w2 - k.w1_w2 * v_w1, shoulder)       # (k, N)
+                              k.c_w2 - k.w1_w2 * v_w1, shoulder)       # (u, N)
     c1, s1 = cos_sin(q1)
-    R1n = a1.turn(c1, s1, n)                                           # R1 w2
+    R1n = a1.turn(c1, s1, n, k.w2_about_1)                             # R1 w2
     L = _dot3(R1n, _times(RH, a6.column[:, 0])[:, None])
     q5, m5 = _cosine_equation(k.A5, k.B5, L - k.w5_w2 * k.w5_w6, wrist)
     c5, s5 = cos_sin(q5)
     # M = R1^T RH = R234 R5 R6: joint 6 takes M^T w2 to R5^T w2 about axis 6.
-    q6 = a6.angle(_times_transposed(RH[:, :, None], R1n), a5.turn(c5, -s5, n))
+    q6 = a6.angle(_times_transposed(RH[:, :, None], R1n), a5.turn(c5, -s5, n, k.w2_about_5))
     c6, s6 = cos_sin(q6)
 
-    def R234(x):
-        """M R6^T R5^T x: the rotation about w2 by the sum of joints 2-4, applied to x."""
-        y = a6.turn(c6, -s6, a5.turn(c5, -s5, x))
-        return a1.turn(c1, -s1, _times(RH[:, :, None], y))
-
-    theta = a2.angle(k.x, R234(k.x))
-    w4 = k.r[0] + a1.turn(c1, -s1, v[:, None]) - R234(k.wrist_arm)  # G1^-1 wt - R234 (c - r4)
+    # M R6^T R5^T, the rotation about w2 by the sum of joints 2-4, applied to x and to the
+    # wrist arm c - r4 at once (3, 2, k, N).
+    y = a6.turn(c6, -s6, a5.turn(c5, -s5, k.x_and_wrist_arm, k.x_and_wrist_arm_about_5))
+    R234_x, R234_arm = a1.turn(c1, -s1, _times(RH[:, :, None, None], y)).swapaxes(0, 1)
+    theta = a2.angle(k.x, R234_x)
+    w4 = k.r[0] + a1.turn(c1, -s1, v[:, None]) - R234_arm      # G1^-1 wt - R234 (c - r4)
     gap = w4 - k.r[1]
     cos3 = (k.nu2_nv2_dz2 - _dot3(gap, gap)) / k.two_nu_nv
+    margin = np.minimum(m1, m5)
+    if spread is not None:               # (u, N) rows to the k sign sets
+        q1, q5, q6, theta, margin = q1[spread], q5[spread], q6[spread], theta[spread], \
+            margin[spread]
+        gap, cos3 = gap[:, spread], cos3[spread]
     q3 = k.t0 + elbow * np.arccos(np.clip(cos3, -1.0, 1.0))
     m3 = 1.0 - np.abs(cos3)
-    p4 = k.r[2] + a3.turn(*cos_sin(q3), k.elbow_arm)
+    p4 = k.r[2] + a3.turn(*cos_sin(q3), k.elbow_arm, k.elbow_arm_about_3)
     q2 = a2.angle(p4 - k.r[1], gap)
     q4 = k.sgn[3] * (theta - k.sgn[1] * q2 - k.sgn[2] * q3)
-    return np.array([q1, q2, q3, q4, q5, q6]), np.minimum(np.minimum(m1, m5), m3)
+    return np.array([q1, q2, q3, q4, q5, q6]), np.minimum(margin, m3)
+
+
+@functools.lru_cache(maxsize=64)
+def _ur_signs(names: tuple) -> tuple:
+    """Root signs of the UR branches ``names`` for :func:`_ur`.
+
+    (shoulder, wrist) of each distinct pair, in order of first use, (u, 1) each; the elbow
+    sign of each branch (k, 1); the pair of each branch (k,), or None where the pairs are
+    the branches (u = k, in order). Read-only, kept per names.
+    """
+    signs = [UR_BRANCHES[name] for name in names]
+    pairs = list(dict.fromkeys((shoulder, wrist) for shoulder, _, wrist in signs))
+    arrays = [np.array([[shoulder] for shoulder, _ in pairs]),
+              np.array([[wrist] for _, wrist in pairs]),
+              np.array([[elbow] for _, elbow, _ in signs]),
+              np.array([pairs.index((shoulder, wrist)) for shoulder, _, wrist in signs])]
+    for array in arrays:
+        array.flags.writeable = False
+    return tuple(arrays[:3]) + (None if len(pairs) == len(signs) else arrays[3],)
 
 
 def _solve_closed_form(geo, p, R, names):
     """Return q (k, N, 6) (NaN-free, wrapped) and the margin (k, N) of ``names`` at once."""
-    table = UR_BRANCHES if geo.kind == 'ur' else SPHERICAL_BRANCHES
-    signs = np.array([table[name] for name in names], dtype=float)    # (k, 3)
     k, N = len(names), len(p)
     # R R0^T as one (3 N, 3) x (3, 3) product: the same numbers as the stacked R @ R0.T,
     # several times faster than its 3 x 3 products one by one.
     RH = (R.reshape(-1, 3) @ geo.R0.T).reshape(R.shape)
-    pH = p - _mv(RH, geo.p0)
+    pH = p - np.einsum('nij,j->ni', RH, geo.p0)          # _mv(RH, p0) to the bit
     with np.errstate(invalid='ignore', divide='ignore'):
         if geo.kind == 'ur':
             q, margin = _ur(geo, np.ascontiguousarray(np.transpose(RH, (1, 2, 0))), pH.T,
-                            tuple(signs[:, i, None] for i in range(3)))
-            q = np.ascontiguousarray(np.moveaxis(q, 0, -1))
+                            _ur_signs(tuple(names)))
+            q = np.ascontiguousarray(q.transpose(1, 2, 0))
         else:
+            signs = np.array([SPHERICAL_BRANCHES[name] for name in names], dtype=float)
             rows = np.repeat(signs, N, axis=0)
             q, margin = _spherical(geo, np.tile(RH, (k, 1, 1)), np.tile(pH, (k, 1)),
                                    (rows[:, 0], rows[:, 1], rows[:, 2]))
@@ -790,7 +836,7 @@ def inverse6(J6) -> np.ndarray:
     if not blocks.all():
         lu = ~blocks
         inv[..., lu] = np.moveaxis(np.linalg.inv(np.moveaxis(J6[..., lu], -1, 0)), 0, -1)
-    return np.moveaxis(inv, -1, 0)
+    return inv.transpose(2, 0, 1)
 
 
 def smallest_singular_values(J6) -> np.ndarray:

@@ -88,13 +88,14 @@ def coarse_nodes(N: int) -> np.ndarray:
     return _coarse_nodes(int(N))
 
 
-def smallest_singular_value3(J: np.ndarray) -> np.ndarray:
+def smallest_singular_value3(J: np.ndarray, det: np.ndarray | None = None) -> np.ndarray:
     """Smallest singular value (N,) of 3x3 Jacobians (3, 3, N).
 
     sigma_min >= 2 |det J| / |J|_F^2 is cheap; the SVD is only taken where that bound is
-    below the acceptance threshold.
+    below the acceptance threshold. ``det``: the determinants of J, if at hand (as
+    ``inverse3`` and ``det3`` have them).
     """
-    det = det3(J)
+    det = det3(J) if det is None else det
     frob2 = (J * J).reshape(9, -1).sum(axis=0)
     bound = 2.0 * np.abs(det) / np.maximum(frob2, 1e-300)
     low = bound < _SVD_BELOW * MIN_SINGULAR_VALUE
@@ -130,6 +131,7 @@ class DHKinematics:
         self.revolute = robot.revolute
         self.position_min = robot.position_min
         self.position_max = robot.position_max
+        self._inverse_of = None   # (J, J^-1) of the last singular values
 
     def task_dims(self):
         """Task dimensions this kinematics can follow."""
@@ -161,7 +163,14 @@ class DHKinematics:
         return end_point_bias(self.robot, fr, dq, jacobian)
 
     def inverse(self, J):
-        """Return the batched inverse of J (3, 3, N)."""
+        """Return the batched inverse of J (3, 3, N).
+
+        The inverse that :meth:`smallest_singular_value` just formed for the same
+        Jacobians, if it did.
+        """
+        known, self._inverse_of = self._inverse_of, None
+        if known is not None and _same_array(J, known[0]):
+            return known[1]
         return inverse3(J)[0]
 
     def apply(self, inv, v):
@@ -169,8 +178,14 @@ class DHKinematics:
         return matvec3(inv, v)
 
     def smallest_singular_value(self, J):
-        """Smallest singular value (N,) of the task Jacobians."""
-        return smallest_singular_value3(J)
+        """Smallest singular value (N,) of the task Jacobians.
+
+        Its bound needs det J, which the adjugate inverse forms on the way: the inverse is
+        kept for :meth:`inverse` (q' and q'' need it next).
+        """
+        inv, det = inverse3(J)
+        self._inverse_of = (J, inv)
+        return smallest_singular_value3(J, det)
 
     def reduced_dynamics(self, q, dq, ddq, fr=None):
         """m, b, g of Eq. 21, each (N, n)."""
@@ -287,8 +302,11 @@ def fit_branches(kin, s, qs, which='this IK branch') -> list:
     jump = np.zeros(q.shape[:1] + (0, 0), dtype=bool)
     if len(s) > 2:
         step = np.abs(np.diff(q, axis=2))
-        typical = _median_last(step) + 1e-9
-        jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)      # (B, n, N-1)
+        # No step above JUMP_MIN: none is a jump, whatever the typical steps (the median,
+        # the costly part, is not needed).
+        if not step.max() <= JUMP_MIN:                                  # NaN: the full test
+            typical = _median_last(step) + 1e-9
+            jump = step > np.maximum(JUMP_FACTOR * typical, JUMP_MIN)  # (B, n, N-1)
     lo, hi = kin.position_min, kin.position_max
     wraps = rev & np.isfinite(lo) & np.isfinite(hi)
     with np.errstate(invalid='ignore'):
@@ -299,15 +317,17 @@ def fit_branches(kin, s, qs, which='this IK branch') -> list:
     q += np.where(wraps, 2.0 * np.pi * turns, 0.0)[:, :, None]
     bad = (q < (lo - _LIMIT_SLACK)[:, None]) | (q > (hi + _LIMIT_SLACK)[:, None])
     q = np.ascontiguousarray(np.swapaxes(q, 1, 2))                       # (B, N, n)
+    jumps = jump.any(axis=(1, 2)).tolist()
+    leaves = bad.any(axis=(1, 2)).tolist()
     out = []
     for b in range(len(q)):
-        if jump[b].any():
+        if jumps[b]:
             k = int(np.argmax(jump[b].any(axis=0)))          # the first step, then joint
             j = int(np.argmax(jump[b][:, k]))
             out.append((q[b], TppError(ErrorKind.SINGULAR, 'the IK branch is discontinuous '
                                        '(the path crosses a singularity)', s=s[k + 1],
                                        joint=kin.joint_names[j], joint_index=j)))
-        elif bad[b].any():
+        elif leaves[b]:
             j = int(np.argmax(bad[b].any(axis=1)))
             k = int(np.argmax(bad[b][j]))
             unit, scale = ('deg', np.degrees) if kin.revolute[j] else ('m', float)
@@ -455,12 +475,15 @@ class SerialKinematics:
 
         The velocity terms of the last :meth:`task_bias` are reused where it had the same
         frames (joint origins and axes) and rates dq: the ranking's and the plan's q', q''.
+        Frames are compared by their memory first (the same record: frames are not changed
+        in place), then by their numbers.
         """
         known, self._velocity_of = self._velocity_of, None
         terms = None
         if fr is not None and known is not None and known[0].shape == fr.p.shape \
-                and np.array_equal(known[2], np.asarray(dq).T) and np.array_equal(known[0], fr.p) \
-                and np.array_equal(known[1], fr.z):
+                and np.array_equal(known[2], np.asarray(dq).T) \
+                and all(_same_array(a, b) or np.array_equal(a, b)
+                        for a, b in ((known[0], fr.p), (known[1], fr.z))):
             terms = known[3]
         return serial_reduced_dynamics(self.chain, q, dq, ddq, fr=fr, terms=terms)
 
@@ -512,23 +535,26 @@ class SerialKinematics:
         kept = None
         if len(names) == 1 or len(s) <= ALL_BRANCHES_BELOW:
             kept = self._kept(task, names)
-            whole = kept.unpolished
-            coarse = {name: whole[name]._replace(q=whole[name].q[every],
-                                                 valid=whole[name].valid[every])
-                      for name in names}
+            solved = kept.unpolished
+            q = np.stack([solved[name].q for name in names])[:, every]
+            valid = np.stack([solved[name].valid for name in names])[:, every]
         else:
             coarse = pose_ik.closed_form_unpolished(chain, task.p[every], task.R[every],
                                                     names)
-        keep = [name for name in names if coarse[name].valid.all()]
+            q = np.stack([coarse[name].q for name in names])
+            valid = np.stack([coarse[name].valid for name in names])
+        complete = valid.all(axis=1)
+        keep = [name for name, whole in zip(names, complete.tolist()) if whole]
         if not keep:
-            worst = max(names, key=lambda name: int(np.argmin(coarse[name].valid)))
-            k = every[int(np.argmin(coarse[worst].valid))]
+            # The branch whose first miss comes last (the first such in names).
+            first_miss = np.argmin(valid, axis=1)
+            k = every[int(first_miss[np.argmax(first_miss)])]
             raise TppError(ErrorKind.UNREACHABLE, 'no IK branch of the arm reaches the pose '
                            f'at {task.p[k].round(4).tolist()}', s=float(s[k]))
         if len(keep) > 1:
             # Shortest travel first (a stable sort, as list.sort: ties keep the order of
             # names).
-            lengths = travels(np.stack([coarse[name].q for name in keep]))
+            lengths = travels(q[complete])
             keep = [keep[k] for k in np.argsort(lengths, kind='stable')]
         return self._solve_branches(task, s, keep, kept)
 
@@ -685,22 +711,25 @@ def _checked_closed_forms(chain, p, R, solutions):
     q_all = np.concatenate([solutions[name].q for name in names]) if len(names) > 1 else \
         solutions[names[0]].q
     frames_all = serial_frames(chain, q_all)
-    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R, np.tile(p, (len(names), 1)),
-                                np.tile(R, (len(names), 1, 1)))
+    p_all, R_all = (np.concatenate([p] * len(names)), np.concatenate([R] * len(names))) \
+        if len(names) > 1 else (p, R)
+    agree = pose_ik.poses_agree(frames_all.tool_p, frames_all.tool_R, p_all, R_all)
+    # The nodes of each branch that the closed form solved and its pose check refutes.
+    missed = np.stack([solutions[name].valid for name in names]) & ~agree.reshape(len(names), N)
     out = {}
-    for i, name in enumerate(names):
+    for i, (name, any_missed) in enumerate(zip(names, missed.any(axis=1).tolist())):
         sol = solutions[name]
         part = slice(i * N, (i + 1) * N)
-        q, valid = sol.q, sol.valid.copy()
-        frames = CheckedFrames(frames_all, part)
-        miss = valid & ~agree[part]
-        if miss.any():
-            fix = pose_ik.pose_ik(chain, p[miss], R[miss], q[miss], iterations=2, max_step=0.05)
-            q = q.copy()
-            q[miss] = wrap(fix.q)
-            valid[miss] = fix.converged
-            frames = None
-        out[name] = (pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), frames)
+        if not any_missed:
+            out[name] = (sol, CheckedFrames(frames_all, part))
+            continue
+        miss = missed[i]
+        fix = pose_ik.pose_ik(chain, p[miss], R[miss], sol.q[miss], iterations=2,
+                              max_step=0.05)
+        q, valid = sol.q.copy(), sol.valid.copy()
+        q[miss] = wrap(fix.q)
+        valid[miss] = fix.converged
+        out[name] = (pose_ik.BranchSolution(q=q, valid=valid, margin=sol.margin), None)
     return out
 
 

@@ -131,8 +131,7 @@ def _joint_frames(chain: SerialChain, q: np.ndarray):
     for j in range(n):
         C, t = k.C[j], k.t[j]
         if j == 0:
-            G = np.broadcast_to(C[:, :, None], (3, 3, N))
-            base = np.broadcast_to(t[:, None], (3, N))
+            G, base = C[:, :, None], t[:, None]              # broadcast over the N nodes
         else:
             # F C and p + F t, skipping an exact identity C or zero t (parallel axes, as
             # on the UR elbow and wrist 1): the same numbers. F C row by row of F, as
@@ -181,8 +180,12 @@ def tool_jacobian(chain: SerialChain, fr: SerialFrames) -> np.ndarray:
     velocity (1, or 0 for prismatic joints).
     """
     z = fr.z
-    rev = chain.revolute[None, :, None]
     J = np.empty((6,) + z.shape[1:])
+    if chain.revolute.all():
+        J[:3] = cross3(z, fr.tool_p[:, None] - fr.p)
+        J[3:] = z
+        return J
+    rev = chain.revolute[None, :, None]
     J[:3] = np.where(rev, cross3(z, fr.tool_p[:, None] - fr.p), z)
     J[3:] = np.where(rev, z, 0.0)
     return J
