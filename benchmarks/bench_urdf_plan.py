@@ -70,19 +70,12 @@ def ours(robot, poses, grid, **options):
     The plan cache is emptied and the kinematics forget their last task (they keep its
     closed-form solutions, frames and velocity terms, which only a repeated request reuses).
     """
-    forget_last_task(robot)
+    robot.kinematics.forget()
     plan_cache.clear()
     start = time.perf_counter()
     plan = plan_path(robot, poses, PlanOptions(grid_points=grid, conventional=False,
                                                **options))
     return plan, (time.perf_counter() - start) * 1e3
-
-
-def forget_last_task(robot):
-    """Drop what the robot's kinematics keep of their last task (a new request's state)."""
-    for name in ('_last_task', '_frames_of', '_inverse_of', '_velocity_of'):
-        if hasattr(robot.kinematics, name):
-            setattr(robot.kinematics, name, None)
 
 
 def toppra_plan(robot, joint_path, s, length):

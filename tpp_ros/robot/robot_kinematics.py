@@ -131,6 +131,10 @@ class DHKinematics:
         self.revolute = robot.revolute
         self.position_min = robot.position_min
         self.position_max = robot.position_max
+        self.forget()
+
+    def forget(self):
+        """Drop what is kept of the last task (a benchmark's new request starts so)."""
         self._inverse_of = None   # (J, J^-1) of the last singular values
 
     def task_dims(self):
@@ -365,6 +369,10 @@ class SerialKinematics:
         self.revolute = chain.revolute
         self.position_min = chain.position_min
         self.position_max = chain.position_max
+        self.forget()
+
+    def forget(self):
+        """Drop what is kept of the last task (a benchmark's new request starts so)."""
         self._last_task = None    # _KeptBranches of the last task
         self._frames_of = None    # (q, its CheckedFrames or None) of the last closed form
         self._inverse_of = None   # (J, J^-1) of the last 6x6 singular values
