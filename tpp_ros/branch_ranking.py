@@ -241,10 +241,8 @@ class _Stack:
 def _segment(stack: _Stack, k: int, s: np.ndarray, task: TaskSamples) -> JointSamples:
     """Return the samples of branch k of the stacked ones (views of its nodes)."""
     nodes = slice(k * len(s), (k + 1) * len(s))
-    samples = joint_samples(s, task, stack.q[nodes], stack.dq[nodes], stack.ddq[nodes],
-                            frames_part(stack.chain, nodes))
-    object.__setattr__(samples, '_stacked', (stack, k))     # derived data, not a field
-    return samples
+    return joint_samples(s, task, stack.q[nodes], stack.dq[nodes], stack.ddq[nodes],
+                         frames_part(stack.chain, nodes), stacked=(stack, k))
 
 
 def stacked_samples(samples: list) -> tuple:
@@ -253,7 +251,7 @@ def stacked_samples(samples: list) -> tuple:
     Samples that are the branches of one build_branches pass, all of them in order, are
     that pass's arrays (the same numbers, not copied again).
     """
-    marks = [getattr(x, '_stacked', None) for x in samples]
+    marks = [x.stacked for x in samples]
     stack = marks[0][0] if marks[0] is not None else None
     if stack is not None and stack.count == len(samples) and all(
             mark is not None and mark[0] is stack and mark[1] == k

@@ -10,7 +10,7 @@ Everything robot-specific comes from the robot's kinematics object (``robot.kine
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -86,6 +86,9 @@ class JointSamples:
     x_s: np.ndarray | None = None
     x_ss: np.ndarray | None = None
     R: np.ndarray | None = None
+    #: (pass, k) when these are branch k of a ``branch_ranking.build_branches`` pass, whose
+    #: arrays hold every branch laid end to end (``stacked_samples`` takes them back whole).
+    stacked: tuple | None = field(default=None, repr=False, compare=False)
 
     def merged(self, extra: 'JointSamples', index: Refinement) -> 'JointSamples':
         """Merge these samples (a grid's old nodes) with ``extra`` (the inserted nodes).
@@ -270,13 +273,16 @@ def rates(kin, x_s, x_ss, fr, J, dim):
     return dq, ddq
 
 
-def joint_samples(s, task: TaskSamples, q, dq, ddq, fr) -> JointSamples:
-    """Return the JointSamples of the task samples at s and the joint path q, q', q'' (N, n)."""
+def joint_samples(s, task: TaskSamples, q, dq, ddq, fr, stacked=None) -> JointSamples:
+    """Return the JointSamples of the task samples at s and the joint path q, q', q'' (N, n).
+
+    ``stacked``: see :attr:`JointSamples.stacked`.
+    """
     pose = task.dim == 6
     return JointSamples(s=s, p=task.p, p_s=task.x_s[:, :3] if pose else task.x_s,
                         p_ss=task.x_ss[:, :3] if pose else task.x_ss, q=q, dq=dq, ddq=ddq,
                         chain=fr, x_s=task.x_s if pose else None,
-                        x_ss=task.x_ss if pose else None, R=task.R)
+                        x_ss=task.x_ss if pose else None, R=task.R, stacked=stacked)
 
 
 def _dips(sv: np.ndarray) -> np.ndarray:
