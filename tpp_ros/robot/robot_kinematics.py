@@ -220,9 +220,8 @@ class DHKinematics:
             # in the path cannot swap them.
             names = list(PUMA_BRANCHES)
             q = geometry.branches(names)
-            coarse = q[:, coarse_nodes(len(p))]
-            travels = np.abs(wrap(np.diff(coarse, axis=1))).reshape(len(names), -1).sum(axis=1)
-            order = sorted(range(len(names)), key=lambda k: round(float(travels[k]), 9))
+            lengths = travels(q[:, coarse_nodes(len(p))])
+            order = sorted(range(len(names)), key=lambda k: round(float(lengths[k]), 9))
             return [(names[k], q[k]) for k in order]
         if branch not in ('auto', 'numeric'):
             raise TppError(ErrorKind.INVALID_INPUT, f'unknown IK branch {branch!r}; choose '
